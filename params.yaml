@@ -1,6 +1,13 @@
 # One section per stage (each read into a typed dataclass: unknown keys fail).
 # Paper-scale values: params-paper.yaml and docs/params.md.
 
+mini_data:
+  seed: 0
+  duration_scale: 1.0   # every clip's nominal length times this (tests use 0.5)
+  amass: true
+  grab: true
+  table_height: 0.9     # m, GRAB table top
+
 retarget:
   seed: 0
   fps: 30.0

@@ -1,0 +1,44 @@
+# The PDC-MuJoCo pipeline. Paths live here (and the input data set in params.yaml `data`);
+# every stage script's flag defaults repeat them so each also runs by hand.
+stages:
+  mini_data:
+    cmd: python stages/mini_data.py --out data/raw/mini
+    deps:
+      - stages/mini_data.py
+      - pdc/data/mini
+      - pdc/data/npz.py
+      - pdc/data/rotations.py
+      - pdc/humanoid
+      - pdc/config.py
+    params:
+      - mini_data
+    outs:
+      - data/raw/mini/amass
+      - data/raw/mini/grab
+
+  retarget:
+    cmd: >-
+      python stages/retarget.py --amass ${data.amass} --hands ${data.grab}
+      --out data/processed/motions --no-progress
+    deps:
+      - stages/retarget.py
+      - pdc/data/amass.py
+      - pdc/data/grab.py
+      - pdc/data/safe_npz.py
+      - pdc/data/npz.py
+      - pdc/data/rotations.py
+      - pdc/data/retarget.py
+      - pdc/data/motionlib.py
+      - pdc/data/build_library.py
+      - pdc/humanoid
+      - pdc/config.py
+      - ${data.amass}
+      - ${data.grab}
+    params:
+      - retarget
+      - data
+    outs:
+      - data/processed/motions/motions.npz
+    metrics:
+      - data/processed/motions/stats.json:
+          cache: false

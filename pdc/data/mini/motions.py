@@ -1,0 +1,219 @@
+"""The AMASS-like body motions of the mini dataset, composed on the humanoid.
+
+Every clip is built in a canonical frame (facing +x, starting at the origin), put on the floor
+(``grounding.ground_and_pin``), then turned to a random heading and shifted a little
+(``pose.yaw_transform``). Durations are nominal seconds times ``scale``; all randomness (speeds,
+amplitudes, phases, targets, headings) comes from the generator passed in.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pdc.data import rotations as rot
+from pdc.data.mini import arms, hands
+from pdc.data.mini.gait import GaitParams, apply_gait
+from pdc.data.mini.grounding import ground_and_pin
+from pdc.data.mini.pose import (BODY, Motion, Rig, axis_rot, flat_feet, frame_times, hinge_rot,
+                                identity_track, keyframes, ramp, yaw_transform)
+
+SPINE = ("Torso", "Spine", "Chest")
+
+
+def standing_track(num: int, fingers: bool) -> np.ndarray:
+    """[num, 52, 3, 3]: standing, arms relaxed at the sides, hands relaxed (or flat)."""
+    local = identity_track(num)
+    for side in ("L", "R"):
+        arms.set_arm_rest(local, side)
+        if fingers:
+            hands.set_fingers(local, side, np.full((num, 5), hands.RELAXED))
+    return local
+
+
+def bend_trunk(local: np.ndarray, lean: np.ndarray | float = 0.0, side: np.ndarray | float = 0.0,
+               twist: np.ndarray | float = 0.0) -> None:
+    """Spread a trunk bend over Torso, Spine and Chest (in place): ``lean`` forward (rad, +y),
+    ``side`` toward the left (rad), ``twist`` to the left (rad, +z)."""
+    num = local.shape[0]
+    for name in SPINE:
+        mat = hinge_rot(name, y=np.broadcast_to(lean, (num,)) / 3.0,
+                        x=-np.broadcast_to(side, (num,)) / 3.0,
+                        z=np.broadcast_to(twist, (num,)) / 3.0)
+        local[:, BODY[name]] = local[:, BODY[name]] @ mat
+
+
+def hip_hinge(local: np.ndarray, pitch: np.ndarray | float) -> None:
+    """Tip the pelvis forward by ``pitch`` rad (+y) over legs that keep their world orientation
+    (in place): bending at the hips, the way people lean over a table."""
+    num = local.shape[0]
+    tip = axis_rot("y", np.broadcast_to(pitch, (num,)))
+    local[:, 0] = local[:, 0] @ tip
+    for side in ("L", "R"):
+        hip = BODY[f"{side}_Hip"]
+        local[:, hip] = np.swapaxes(tip, -1, -2) @ local[:, hip]
+
+
+def lean_over(local: np.ndarray, lean: np.ndarray | float, side: np.ndarray | float = 0.0,
+              twist: np.ndarray | float = 0.0) -> None:
+    """Lean forward by ``lean`` rad in all, 60% at the hips and 40% in the spine (in place)."""
+    hip_hinge(local, 0.6 * np.asarray(lean))
+    bend_trunk(local, lean=0.4 * np.asarray(lean), side=side, twist=twist)
+
+
+def _place(rig: Rig, name: str, fps: float, local: np.ndarray, rng: np.random.Generator,
+           fingers: bool, pelvis: np.ndarray | None = None) -> Motion:
+    if pelvis is None:
+        flat_feet(local)
+        pelvis = ground_and_pin(rig, local)
+    motion = Motion(name, fps, local, pelvis, fingers)
+    return yaw_transform(motion, float(rng.uniform(-np.pi, np.pi)), rng.uniform(-0.3, 0.3, 2))
+
+
+def idle(rig: Rig, fps: float, scale: float, rng: np.random.Generator,
+         fingers: bool = False) -> Motion:
+    """Standing with a slow sway: weight shifts side to side, breathing, looking around."""
+    t = frame_times(6.0 * scale, fps)
+    local = standing_track(len(t), fingers)
+    ph = rng.uniform(0, 2 * np.pi, 4)
+    shift = 0.035 * np.sin(2 * np.pi * t / 4.3 + ph[0])  # rad of leg tilt: ~3 cm pelvis sway
+    for side in ("L", "R"):
+        local[:, BODY[f"{side}_Hip"]] = hinge_rot(f"{side}_Hip", x=shift, y=-0.02)
+        local[:, BODY[f"{side}_Knee"]] = hinge_rot(f"{side}_Knee", y=0.04 + 0.02 * np.sin(
+            2 * np.pi * t / 3.1 + ph[1]))
+    bend_trunk(local, lean=0.03 * np.sin(2 * np.pi * t / 3.7 + ph[2]), side=-0.6 * shift,
+               twist=0.05 * np.sin(2 * np.pi * t / 5.3 + ph[3]))
+    local[:, BODY["Head"]] = hinge_rot("Head", z=0.35 * np.sin(2 * np.pi * t / 5.9 + ph[3]),
+                                       y=0.06 * np.sin(2 * np.pi * t / 4.1 + ph[1]))
+    breath = 0.04 * np.sin(2 * np.pi * t / 3.9 + ph[0])
+    for side in ("L", "R"):
+        arms.set_arm_rest(local, side, lower=arms.ARM_DOWN + breath, elbow=arms.ELBOW_REST + breath)
+    return _place(rig, "idle", fps, local, rng, fingers)
+
+
+def _walk(rig: Rig, name: str, fps: float, duration: float, rng: np.random.Generator,
+          params: GaitParams, turn_total: float, fingers: bool) -> Motion:
+    """A gait that ramps up from standing, runs, and ramps down, while the heading turns by
+    ``turn_total`` rad in proportion to the gait amplitude."""
+    t = frame_times(duration, fps)
+    dt = 1.0 / fps
+    end = t[-1]
+    ramp_s = min(1.2, 0.3 * end)
+    amp = ramp(t, 0.0, ramp_s) * (1.0 - ramp(t, end - ramp_s, end))
+    phase = np.cumsum(np.full(len(t), dt / params.cycle_s)) - dt / params.cycle_s
+    heading = turn_total * np.cumsum(amp) / max(np.sum(amp), 1e-9)
+    local = standing_track(len(t), fingers)
+    bend_trunk(local, lean=0.05 * amp)
+    apply_gait(rig, local, phase, amp, heading, params, fps)
+    return _place(rig, name, fps, local, rng, fingers, ground_and_pin(rig, local))
+
+
+def walk_straight(rig: Rig, fps: float, scale: float, rng: np.random.Generator,
+                  fingers: bool = False) -> Motion:
+    params = GaitParams(cycle_s=float(rng.uniform(0.95, 1.1)), step=float(rng.uniform(0.5, 0.6)))
+    return _walk(rig, "walk_straight", fps, 7.0 * scale, rng, params, 0.0, fingers)
+
+
+def walk_curve(rig: Rig, fps: float, scale: float, rng: np.random.Generator,
+               fingers: bool = False) -> Motion:
+    params = GaitParams(cycle_s=float(rng.uniform(1.0, 1.15)), step=float(rng.uniform(0.45, 0.55)))
+    turn = float(rng.choice([-1.0, 1.0]) * rng.uniform(1.4, 2.2))
+    return _walk(rig, "walk_curve", fps, 8.0 * scale, rng, params, turn, fingers)
+
+
+def turn_in_place(rig: Rig, fps: float, scale: float, rng: np.random.Generator,
+                  fingers: bool = False) -> Motion:
+    """Stepping in place (feet lifted straight up) while the heading turns 90-180 degrees."""
+    params = GaitParams(cycle_s=float(rng.uniform(0.9, 1.1)), step=0.0, clearance=0.05,
+                        arm_swing=0.05, pelvis_yaw=0.02, pelvis_roll=0.02)
+    turn = float(rng.choice([-1.0, 1.0]) * rng.uniform(0.5 * np.pi, np.pi))
+    return _walk(rig, "turn_in_place", fps, 5.0 * scale, rng, params, turn, fingers)
+
+
+def crouch(rig: Rig, fps: float, scale: float, rng: np.random.Generator,
+           fingers: bool = False) -> Motion:
+    """Squat down (thighs toward horizontal, heels down, trunk leaning), hold, stand back up;
+    the arms come forward for balance."""
+    duration = 6.0 * scale
+    t = frame_times(duration, fps)
+    depth = float(rng.uniform(0.8, 1.0))
+    times = [0.12 * duration, 0.4 * duration, 0.6 * duration, 0.88 * duration]
+    w = keyframes(t, times, np.array([0.0, depth, depth, 0.0]))
+    thigh, shank, pitch = 1.25 * w, 0.55 * w, 0.55 * w  # rad: thigh forward, shank, pelvis
+    local = standing_track(len(t), fingers)
+    local[:, 0] = axis_rot("y", pitch)
+    for side in ("L", "R"):
+        local[:, BODY[f"{side}_Hip"]] = hinge_rot(f"{side}_Hip", y=-thigh - pitch)
+        local[:, BODY[f"{side}_Knee"]] = hinge_rot(f"{side}_Knee", y=thigh + shank)
+    bend_trunk(local, lean=-0.25 * w)
+    for side in ("L", "R"):
+        sh = BODY[f"{side}_Shoulder"]
+        local[:, sh] = hinge_rot(f"{side}_Shoulder", y=-1.1 * w) @ local[:, sh]
+    return _place(rig, "crouch", fps, local, rng, fingers)
+
+
+def hand_frame(side: str, fingers: np.ndarray, palm: np.ndarray) -> np.ndarray:
+    """World rotation [3, 3] of a wrist whose fingers point along ``fingers`` and whose palm faces
+    ``palm`` (orthogonalised). In the wrist frame the fingers run along +y (left) or -y (right),
+    the palm faces -z and the thumb points +x."""
+    f = np.asarray(fingers, float) / np.linalg.norm(fingers)
+    n = np.asarray(palm, float) - np.dot(palm, f) * f
+    n /= np.linalg.norm(n)
+    y_axis = f if side == "L" else -f
+    z_axis = -n
+    x_axis = np.cross(y_axis, z_axis)
+    return np.stack([x_axis, y_axis, z_axis], axis=1)
+
+
+def reach(rig: Rig, fps: float, scale: float, rng: np.random.Generator, side: str,
+          direction: str, fingers: bool = True) -> Motion:
+    """Reach with one hand (``direction``: 'forward', 'left' or 'right'), close the fingers as if
+    grasping, hold, and come back; the trunk leans and turns toward the target."""
+    duration = 5.0 * scale
+    t = frame_times(duration, fps)
+    num = len(t)
+    times = [0.12 * duration, 0.45 * duration, 0.62 * duration, 0.95 * duration]
+    w = keyframes(t, times, np.array([0.0, 1.0, 1.0, 0.0]))
+    sign = arms.SIDE_SIGN[side]
+    jitter = rng.uniform(-0.05, 0.05, 3)
+    if direction == "forward":
+        offset, lean, bend, twist = np.array([0.48, 0.05 * sign, -0.12]), 0.2, 0.0, 0.1 * sign
+        frame = hand_frame(side, [1.0, 0.0, -0.15], [0.0, -sign, 0.0])
+    else:
+        out = 1.0 if direction == "left" else -1.0
+        offset, lean, bend, twist = np.array([0.12, 0.45 * out, -0.05]), 0.05, 0.15 * out, \
+            0.2 * out
+        frame = hand_frame(side, [0.1, out, -0.1], [1.0, 0.0, 0.0])
+    local = standing_track(num, fingers)
+    lean_over(local, lean * w, side=bend * w, twist=twist * w)
+    flat_feet(local)
+    pelvis = ground_and_pin(rig, local)
+    # targets: from the resting wrist to the reach target (relative to the shoulder) and back
+    rest_pos, rest_rot = arms.wrist_pose(rig, local, pelvis, side)
+    pos, _ = rig.fk(local, pelvis)
+    target = pos[:, BODY[f"{side}_Shoulder"]] + offset + jitter
+    wrist_w = (1.0 - w[:, None]) * rest_pos + w[:, None] * target
+    q_rest = rot.matrix_to_quat(rest_rot)
+    q_goal = np.broadcast_to(rot.matrix_to_quat(frame), q_rest.shape)
+    hand_rot = rot.quat_to_matrix(rot.quat_slerp(q_rest, q_goal, w))
+    arms.arm_ik(rig, local, pelvis, side, wrist_w, hand_rot, np.array([-0.3, 0.6 * sign, -1.0]))
+    if fingers:
+        closed = np.array([0.8, 0.85, 0.9, 0.88, 0.7])
+        curl = hands.curl_track(t, [times[1] - 0.05 * duration, times[1] + 0.08 * duration,
+                                    times[2] + 0.05 * duration, times[3]], closed)
+        hands.set_fingers(local, side, curl)
+    return _place(rig, f"reach_{direction}_{side.lower()}hand", fps, local, rng, fingers, pelvis)
+
+
+def reach_forward_right(rig: Rig, fps: float, scale: float, rng: np.random.Generator,
+                        fingers: bool = True) -> Motion:
+    return reach(rig, fps, scale, rng, "R", "forward", fingers)
+
+
+def reach_left_left(rig: Rig, fps: float, scale: float, rng: np.random.Generator,
+                    fingers: bool = True) -> Motion:
+    return reach(rig, fps, scale, rng, "L", "left", fingers)
+
+
+def reach_right_right(rig: Rig, fps: float, scale: float, rng: np.random.Generator,
+                      fingers: bool = True) -> Motion:
+    return reach(rig, fps, scale, rng, "R", "right", fingers)
