@@ -30,6 +30,7 @@ stages:
       - pdc/data/retarget.py
       - pdc/data/motionlib.py
       - pdc/data/build_library.py
+      - pdc/io.py
       - pdc/humanoid
       - pdc/config.py
       - ${data.amass}

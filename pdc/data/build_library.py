@@ -3,9 +3,7 @@
 
 from __future__ import annotations
 
-import json
 import logging
-import os
 import time
 import zlib
 from collections import Counter
@@ -20,6 +18,7 @@ from pdc.data.motionlib import MotionLibrary
 from pdc.data.retarget import DroppedClip, RetargetConfig, retarget_clip
 from pdc.humanoid import skeleton as sk
 from pdc.humanoid.builder import HumanoidConfig, build_model
+from pdc.io import write_json
 
 log = logging.getLogger(__name__)
 
@@ -35,12 +34,6 @@ def clip_rng(seed: int, name: str) -> np.random.Generator:
     """A generator per clip from the params seed and the clip name: the same clip gets the same
     hand motion whatever else is in the data set."""
     return np.random.default_rng([seed, zlib.crc32(name.encode())])
-
-
-def write_json(path: Path, obj) -> None:
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    tmp.write_text(json.dumps(obj, indent=2, sort_keys=True) + "\n")
-    os.replace(tmp, path)
 
 
 def build_motion_library(amass_dir: str | Path, hands_dir: str | Path | None,
