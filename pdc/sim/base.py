@@ -1,0 +1,104 @@
+"""The simulator interface: N copies of one model stepped together at the policy rate.
+
+Tasks talk to a ``Simulator`` only through these verbs and the ``SimState`` it returns, never
+through MuJoCo data structures, so a GPU backend (MuJoCo Warp) can replace the CPU one. The
+contract (frames, timing, instability handling) is written out in docs/sim.md.
+"""
+
+from __future__ import annotations
+
+import abc
+
+import mujoco
+import numpy as np
+
+from pdc.sim.layout import HumanoidLayout
+from pdc.sim.state import SimState
+
+
+class Simulator(abc.ABC):
+    """N envs of ``model``; one ``step`` = ``substeps`` physics steps with the PD targets held.
+
+    Subclasses set up the backend and implement the four verbs. Shared here: sizes, the
+    humanoid layout, argument checks and the instability counter.
+    """
+
+    def __init__(self, model: mujoco.MjModel, num_envs: int, substeps: int = 4):
+        if num_envs < 1 or substeps < 1:
+            raise ValueError("num_envs and substeps must be positive")
+        self.num_envs = int(num_envs)
+        self.substeps = int(substeps)
+        self.nq, self.nv, self.nu = model.nq, model.nv, model.nu
+        self.physics_dt = float(model.opt.timestep)
+        self.dt = self.substeps * self.physics_dt  # seconds per step() (the policy period)
+        self.layout = HumanoidLayout.from_model(model)
+        self.qpos0 = model.qpos0.copy()  # [nq] the model's default pose (unstable envs go here)
+        self.ctrl_range = model.actuator_ctrlrange.copy()  # [nu, 2] target limits (lo, hi)
+        # position servos: force = kp * (target - q) - kd * qdot, each [nu]
+        self.pd_gains = (model.actuator_gainprm[:, 0].copy(), -model.actuator_biasprm[:, 2].copy())
+        self.num_unstable = 0  # envs reset for instability since construction
+
+    @property
+    def humanoid_qpos_slice(self) -> slice:
+        """The humanoid's part of qpos: root position and quaternion (if free), then hinges."""
+        return self.layout.qpos
+
+    @property
+    def humanoid_qvel_slice(self) -> slice:
+        """The humanoid's part of qvel: root linear (world) and angular (body) velocity, hinges."""
+        return self.layout.qvel
+
+    @abc.abstractmethod
+    def reset(self, env_ids: np.ndarray, qpos: np.ndarray, qvel: np.ndarray) -> None:
+        """Put envs ``env_ids`` [K] (distinct) at ``qpos`` [K, nq], ``qvel`` [K, nv], time 0,
+        solver warm start and actuator activations zeroed, PD targets kept; ``state()`` is
+        valid for them right after. A state that is unstable already is reported by the next
+        ``step()`` (see there)."""
+
+    @abc.abstractmethod
+    def set_targets(self, targets: np.ndarray) -> None:
+        """PD targets (MuJoCo ctrl) [N, nu] of every env, held until the next call."""
+
+    @abc.abstractmethod
+    def step(self) -> np.ndarray:
+        """Advance every env ``substeps`` physics steps; return [N] bool, the envs that became
+        unstable (MuJoCo warnings, NaN/Inf or huge qvel, MuJoCo errors). Those envs are reset
+        to the model's default state (qpos0, zero velocity) and counted in ``num_unstable``."""
+
+    @abc.abstractmethod
+    def state(self) -> SimState:
+        """The current state of every env (copies)."""
+
+    def close(self) -> None:
+        """Release backend resources (threads, device memory). Idempotent."""
+
+    def __enter__(self) -> "Simulator":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def _check_reset(self, env_ids, qpos, qvel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Validated (ids, qpos, qvel), sorted by env id."""
+        ids = np.asarray(env_ids)
+        if ids.dtype == bool:
+            ids = np.flatnonzero(ids)
+        ids = ids.astype(np.int64).reshape(-1)
+        qpos = np.asarray(qpos, dtype=np.float64)
+        qvel = np.asarray(qvel, dtype=np.float64)
+        if qpos.shape != (ids.size, self.nq) or qvel.shape != (ids.size, self.nv):
+            raise ValueError(f"qpos, qvel must be [{ids.size}, {self.nq}], [{ids.size}, "
+                             f"{self.nv}], got {qpos.shape}, {qvel.shape}")
+        order = np.argsort(ids, kind="stable")
+        ids, qpos, qvel = ids[order], qpos[order], qvel[order]
+        if ids.size and (ids[0] < 0 or ids[-1] >= self.num_envs):
+            raise ValueError(f"env ids must lie in [0, {self.num_envs})")
+        if ids.size > 1 and (np.diff(ids) == 0).any():
+            raise ValueError("env ids must be distinct")
+        return ids, qpos, qvel
+
+    def _check_targets(self, targets) -> np.ndarray:
+        targets = np.asarray(targets, dtype=np.float64)
+        if targets.shape != (self.num_envs, self.nu):
+            raise ValueError(f"targets must be [{self.num_envs}, {self.nu}], got {targets.shape}")
+        return targets
