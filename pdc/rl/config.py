@@ -1,0 +1,47 @@
+"""Typed configs of the PPO learner, the training runner and the MLP actor-critic.
+
+Build each with ``pdc.config.from_dict(cls, params_section)``; unknown keys raise. Defaults are
+mini-scale values; docs/rl.md lists the paper-scale values beside them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass
+class PPOConfig:
+    horizon: int = 32               # T: steps collected per env per iteration
+    gamma: float = 0.99             # discount
+    lam: float = 0.95               # GAE lambda
+    clip: float = 0.2               # surrogate ratio clip epsilon
+    clip_value: bool = True         # clip the value update to +-clip around the rollout value
+    lr: float = 3e-4                # Adam learning rate (paper PHC-X: 2e-5)
+    epochs: int = 5                 # passes over the rollout per update
+    minibatches: int = 4            # minibatches per epoch (over T * N samples)
+    value_coef: float = 1.0         # weight of the value loss
+    max_grad_norm: float = 1.0      # global gradient-norm clip (<= 0 disables)
+    action_sigma: float = 0.05      # fixed Gaussian action std (paper PHC-X: 0.05)
+    normalize_obs: bool = True      # running mean/var observation normaliser
+    obs_clip: float = 5.0           # normalised observations are clipped to +-obs_clip
+    normalize_advantage: bool = True  # zero-mean unit-std advantages over the whole rollout
+    desired_kl: float = 0.0         # > 0: adapt lr after each minibatch to keep KL near this
+    lr_min: float = 1e-6            # bounds of the adapted learning rate
+    lr_max: float = 1e-2
+
+
+@dataclass
+class RunnerConfig:
+    iterations: int = 50            # total PPO iterations (a resumed run continues up to this)
+    save_every: int = 10            # checkpoint every K iterations (and always at the end)
+    keep_checkpoints: int = 3       # newest checkpoints kept in the folder
+    log_every: int = 1              # TensorBoard + history row every K iterations
+    seed: int = 0                   # seeds the learner's generator (sampling, minibatches)
+    progress: bool = True           # tqdm bar over iterations
+
+
+@dataclass
+class MLPConfig:
+    actor_hidden: tuple[int, ...] = (256, 256)
+    critic_hidden: tuple[int, ...] = (256, 256)
+    activation: str = "silu"        # silu | elu | relu | tanh

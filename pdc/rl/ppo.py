@@ -1,0 +1,216 @@
+"""PPO with GAE, a clipped surrogate, an (optionally clipped) value loss and a fixed action std.
+
+Four verbs, called by the runner in this order each iteration:
+
+  for t in range(T):  a = ppo.act(obs);  obs, r, term, trunc, info = env.step(a)
+                      ppo.process_step(r, term, trunc, info["final_obs"])
+  ppo.compute_returns(obs);  losses = ppo.update()
+
+Time-outs are not terminations: for an env truncated (and not terminated) at step t the stored
+reward becomes ``r_t + gamma * V(final_obs_t)``, and the GAE chain is then cut like at a
+termination; so a truncated episode is valued as if it went on, a terminated one as ending.
+
+The observation normaliser is frozen while a rollout is collected and optimised (so the first
+minibatch's ratio is exactly 1), and absorbs the rollout's observations at the end of update().
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+
+from pdc.rl.actor_critic import ActorCritic
+from pdc.rl.config import PPOConfig
+from pdc.rl.storage import RolloutStorage
+
+LOG_SQRT_2PI = 0.5 * math.log(2.0 * math.pi)
+
+
+def gaussian_log_prob(actions: torch.Tensor, mean: torch.Tensor, std: torch.Tensor) -> torch.Tensor:
+    """log N(actions; mean, diag(std^2)) summed over the last axis: [B, A] -> [B]."""
+    z = (actions - mean) / std
+    return (-0.5 * z.square() - torch.log(std) - LOG_SQRT_2PI).sum(-1)
+
+
+def bootstrap_timeouts(reward: torch.Tensor, terminated: torch.Tensor, truncated: torch.Tensor,
+                       final_values: torch.Tensor, gamma: float) -> torch.Tensor:
+    """[N] reward + gamma * V(final_obs) where truncated and not terminated."""
+    timeout = truncated & ~terminated
+    return reward + gamma * torch.where(timeout, final_values, torch.zeros_like(final_values))
+
+
+def compute_gae(rewards: torch.Tensor, values: torch.Tensor, dones: torch.Tensor,
+                last_values: torch.Tensor, gamma: float,
+                lam: float) -> tuple[torch.Tensor, torch.Tensor]:
+    """Generalised advantage estimation over [T, N]; returns (advantages, returns) [T, N].
+
+    delta_t = r_t + gamma * (1 - done_t) * V_{t+1} - V_t     (V_T = last_values)
+    A_t     = delta_t + gamma * lam * (1 - done_t) * A_{t+1}
+    R_t     = A_t + V_t
+    """
+    horizon = rewards.shape[0]
+    not_done = 1.0 - dones.float()
+    advantages = torch.zeros_like(rewards)
+    next_adv = torch.zeros_like(last_values)
+    next_value = last_values
+    for t in reversed(range(horizon)):
+        delta = rewards[t] + gamma * not_done[t] * next_value - values[t]
+        next_adv = delta + gamma * lam * not_done[t] * next_adv
+        advantages[t] = next_adv
+        next_value = values[t]
+    return advantages, advantages + values
+
+
+def surrogate_loss(log_probs: torch.Tensor, old_log_probs: torch.Tensor,
+                   advantages: torch.Tensor, clip: float) -> torch.Tensor:
+    """-mean(min(ratio * A, clip(ratio, 1 - clip, 1 + clip) * A)), ratio = pi / pi_old."""
+    ratio = torch.exp(log_probs - old_log_probs)
+    clipped = ratio.clamp(1.0 - clip, 1.0 + clip)
+    return -torch.min(ratio * advantages, clipped * advantages).mean()
+
+
+def value_loss(values: torch.Tensor, old_values: torch.Tensor, returns: torch.Tensor,
+               clip: float | None) -> torch.Tensor:
+    """mean((V - R)^2); with ``clip``: mean(max((V - R)^2, (V_old + clip(V - V_old) - R)^2))."""
+    loss = (values - returns).square()
+    if clip is not None:
+        v_clipped = old_values + (values - old_values).clamp(-clip, clip)
+        loss = torch.max(loss, (v_clipped - returns).square())
+    return loss.mean()
+
+
+class PPO:
+    def __init__(self, model: ActorCritic, cfg: PPOConfig, num_envs: int,
+                 generator: torch.Generator, device: str | torch.device = "cpu"):
+        if getattr(model, "is_recurrent", False):
+            raise NotImplementedError("recurrent policies need the sequence update path (later)")
+        self.model, self.cfg, self.generator = model, cfg, generator
+        self.device = torch.device(device)
+        self.optimizer = torch.optim.Adam(model.parameters(), lr=cfg.lr)
+        self.storage = RolloutStorage(cfg.horizon, num_envs, self.device)
+        self._pending: dict[str, torch.Tensor] = {}
+
+    # -- the four verbs ------------------------------------------------------------------------
+    @torch.no_grad()
+    def act(self, obs: torch.Tensor, critic_obs: torch.Tensor | None = None) -> torch.Tensor:
+        """Sample a ~ N(mean(obs), sigma^2) [N, act_dim] and record what the update needs."""
+        mean = self.model.action_mean(obs)
+        std = self.model.action_std
+        noise = torch.randn(mean.shape, generator=self.generator, device=self.generator.device)
+        actions = mean + std * noise.to(mean.device)
+        self._pending = {"obs": obs, "actions": actions,
+                         "log_probs": gaussian_log_prob(actions, mean, std),
+                         "values": self.model.value(obs, critic_obs)}
+        if critic_obs is not None:
+            self._pending["critic_obs"] = critic_obs
+        return actions
+
+    @torch.no_grad()
+    def act_inference(self, obs: torch.Tensor) -> torch.Tensor:
+        """The deterministic action (the mean), for evaluation; records nothing."""
+        return self.model.action_mean(obs)
+
+    @torch.no_grad()
+    def process_step(self, reward: torch.Tensor, terminated: torch.Tensor,
+                     truncated: torch.Tensor, final_obs: torch.Tensor | None = None,
+                     final_critic_obs: torch.Tensor | None = None) -> None:
+        """Record the env's answer to the last ``act``; bootstrap time-outs with V(final_obs)."""
+        if not self._pending:
+            raise RuntimeError("process_step() without a preceding act()")
+        terminated, truncated = terminated.bool(), truncated.bool()
+        reward = reward.to(torch.float32)
+        timeout = truncated & ~terminated
+        if timeout.any():
+            if final_obs is None:
+                raise ValueError("truncated envs need final_obs to bootstrap V(final_obs)")
+            idx = timeout.nonzero().squeeze(-1)
+            final_values = torch.zeros_like(reward)
+            f_critic = final_critic_obs[idx] if final_critic_obs is not None else None
+            final_values[idx] = self.model.value(final_obs[idx], f_critic)
+            reward = bootstrap_timeouts(reward, terminated, truncated, final_values,
+                                        self.cfg.gamma)
+        self.storage.add({**self._pending, "rewards": reward, "dones": terminated | truncated})
+        self._pending = {}
+
+    @torch.no_grad()
+    def compute_returns(self, last_obs: torch.Tensor,
+                        last_critic_obs: torch.Tensor | None = None) -> None:
+        """GAE over the full rollout, bootstrapped with V(last_obs) [N]."""
+        st = self.storage
+        if not st.full:
+            raise RuntimeError(f"rollout has {st.step} of {st.horizon} steps")
+        last_values = self.model.value(last_obs, last_critic_obs)
+        adv, ret = compute_gae(st["rewards"], st["values"], st["dones"], last_values,
+                               self.cfg.gamma, self.cfg.lam)
+        st["returns"] = ret
+        if self.cfg.normalize_advantage:
+            adv = (adv - adv.mean()) / (adv.std() + 1e-8)
+        st["advantages"] = adv
+
+    def update(self) -> dict[str, float]:
+        """``epochs`` x ``minibatches`` Adam steps; returns mean losses and diagnostics."""
+        cfg, st = self.cfg, self.storage
+        if "advantages" not in st:
+            raise RuntimeError("update() before compute_returns()")
+        sums = {"surrogate": 0.0, "value": 0.0, "approx_kl": 0.0, "clip_fraction": 0.0,
+                "grad_norm": 0.0}
+        n = 0
+        max_norm = cfg.max_grad_norm if cfg.max_grad_norm > 0 else float("inf")
+        for _ in range(cfg.epochs):
+            for mb in st.minibatches(cfg.minibatches, self.generator):
+                mean = self.model.action_mean(mb["obs"])
+                log_probs = gaussian_log_prob(mb["actions"], mean, self.model.action_std)
+                values = self.model.value(mb["obs"], mb.get("critic_obs"))
+                surr = surrogate_loss(log_probs, mb["log_probs"], mb["advantages"], cfg.clip)
+                v_loss = value_loss(values, mb["values"], mb["returns"],
+                                    cfg.clip if cfg.clip_value else None)
+                loss = surr + cfg.value_coef * v_loss
+                self.optimizer.zero_grad(set_to_none=True)
+                loss.backward()
+                grad_norm = torch.nn.utils.clip_grad_norm_(self.model.parameters(), max_norm)
+                self.optimizer.step()
+                with torch.no_grad():
+                    log_ratio = log_probs - mb["log_probs"]
+                    kl = float(((log_ratio.exp() - 1) - log_ratio).mean())
+                    sums["approx_kl"] += kl
+                    if cfg.desired_kl > 0:
+                        self._adapt_lr(kl)
+                    sums["clip_fraction"] += float(((log_ratio.exp() - 1).abs() > cfg.clip)
+                                                   .float().mean())
+                sums["surrogate"] += float(surr.detach())
+                sums["value"] += float(v_loss.detach())
+                sums["grad_norm"] += float(grad_norm)
+                n += 1
+        self.model.update_normalizer(st["obs"], st.data.get("critic_obs"))
+        st.clear()
+        for k in ("returns", "advantages"):
+            st.data.pop(k, None)
+        out = {k: v / max(n, 1) for k, v in sums.items()}
+        out["lr"] = self.lr
+        return out
+
+    @property
+    def lr(self) -> float:
+        return float(self.optimizer.param_groups[0]["lr"])
+
+    def _adapt_lr(self, kl: float) -> None:
+        """rsl_rl's adaptive schedule: shrink the step when the policy moved too far from the
+        one that collected the data, grow it when it barely moved."""
+        cfg, lr = self.cfg, self.lr
+        if kl > 2.0 * cfg.desired_kl:
+            lr = max(cfg.lr_min, lr / 1.5)
+        elif kl < 0.5 * cfg.desired_kl:
+            lr = min(cfg.lr_max, lr * 1.5)
+        for group in self.optimizer.param_groups:
+            group["lr"] = lr
+
+    # -- checkpoint state ----------------------------------------------------------------------
+    def state_dict(self) -> dict:
+        return {"model": self.model.state_dict(), "optimizer": self.optimizer.state_dict(),
+                "generator": self.generator.get_state()}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.model.load_state_dict(state["model"])
+        self.optimizer.load_state_dict(state["optimizer"])
+        self.generator.set_state(state["generator"])
