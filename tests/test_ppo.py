@@ -171,7 +171,7 @@ def test_update_first_ratio_is_one_and_normaliser_absorbs_rollout():
     ppo.compute_returns(torch.randn(6, 3, generator=g), torch.randn(6, 5, generator=g))
     before = [p.detach().clone() for p in model.parameters()]
     losses = ppo.update()
-    assert set(losses) == {"surrogate", "value", "approx_kl", "clip_fraction", "grad_norm"}
+    assert set(losses) == {"surrogate", "value", "approx_kl", "clip_fraction", "grad_norm", "lr"}
     assert losses["approx_kl"] == pytest.approx(0.0, abs=1e-7)  # one step: ratio was 1
     assert losses["clip_fraction"] == 0.0
     assert any(not torch.equal(a, b) for a, b in zip(before, model.parameters()))
@@ -184,3 +184,21 @@ def test_config_unknown_key_raises():
     with pytest.raises(ValueError, match="unknown key"):
         from_dict(PPOConfig, {"entropy_coef": 0.01})
     assert from_dict(MLPConfig, {"actor_hidden": [4, 4]}).actor_hidden == (4, 4)
+
+
+def test_adaptive_learning_rate_follows_kl():
+    """desired_kl > 0: the lr shrinks by 1.5 when KL > 2 x desired and grows when < desired / 2,
+    within [lr_min, lr_max]."""
+    cfg = PPOConfig(horizon=2, lr=1e-3, desired_kl=0.01, lr_min=1e-4, lr_max=2e-3)
+    model = MLPActorCritic(3, 2, MLPConfig((8,), (8,)), action_sigma=0.5)
+    ppo = PPO(model, cfg, num_envs=1, generator=torch.Generator().manual_seed(0))
+    ppo._adapt_lr(0.05)
+    assert ppo.lr == pytest.approx(1e-3 / 1.5)
+    ppo._adapt_lr(0.015)  # within the band: unchanged
+    assert ppo.lr == pytest.approx(1e-3 / 1.5)
+    for _ in range(10):
+        ppo._adapt_lr(0.0)
+    assert ppo.lr == pytest.approx(2e-3)
+    for _ in range(20):
+        ppo._adapt_lr(1.0)
+    assert ppo.lr == pytest.approx(1e-4)
