@@ -43,3 +43,38 @@ stages:
     metrics:
       - data/processed/motions/stats.json:
           cache: false
+
+  train_imitator:
+    cmd: >-
+      python stages/train_imitator.py --motions data/processed/motions/motions.npz
+      --checkpoints checkpoints/phc_x --out models/phc_x --metrics metrics/phc_x.json
+      --plots metrics/phc_x_train.csv
+    deps:
+      - stages/train_imitator.py
+      - pdc/train
+      - pdc/envs
+      - pdc/eval
+      - pdc/rl
+      - pdc/models
+      - pdc/sim
+      - pdc/humanoid
+      - pdc/data/motionlib.py
+      - pdc/data/rotations.py
+      - pdc/data/npz.py
+      - pdc/config.py
+      - pdc/io.py
+      - data/processed/motions/motions.npz
+    params:
+      - train_imitator
+    outs:
+      - checkpoints/phc_x:
+          persist: true   # resume from here; delete it to train from scratch
+      - models/phc_x
+    metrics:
+      - metrics/phc_x.json:
+          cache: false
+    plots:
+      - metrics/phc_x_train.csv:
+          cache: false
+          x: samples
+          y: episode/return

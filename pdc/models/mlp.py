@@ -73,6 +73,11 @@ class MLPActorCritic(nn.Module):
             x = self.obs_norm(obs)
         return self.critic(x).squeeze(-1)
 
+    @torch.no_grad()
+    def set_action_bias(self, bias: torch.Tensor) -> None:
+        """Set the actor's output bias [act_dim]: the mean action before any training."""
+        self.actor[-1].bias.copy_(bias)
+
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         """The deterministic action (for export and evaluation)."""
         return self.action_mean(obs)

@@ -1,0 +1,196 @@
+"""The motion-imitation task (PHC-X): track the motion library's clips on the humanoid.
+
+Each env follows one clip from a random frame (reference-state initialisation); the reference
+advances at the control rate (30 Hz, 4 physics substeps). Observation: proprioception and the goal
+for the next reference frame, both in the root's heading frame (``observations.py``). Action:
+PD targets = rest pose (zero) + scale * action, the scale half of each joint's range. Reward:
+PHC's named terms (``imitation_terms.py``). Termination: a body more than 0.25 m from its
+reference, or an unstable simulation step; truncation (a time-out, bootstrapped by PPO): the end
+of the clip or of ``max_episode_steps``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+
+from pdc.config import from_dict
+from pdc.data import rotations as rot
+from pdc.data.motionlib import MotionLibrary
+from pdc.envs import imitation_terms as terms
+from pdc.envs.observations import imitation_goal, proprioception
+from pdc.envs.terms import TermConfig, combine
+from pdc.sim.base import Simulator
+
+
+def _default_rewards() -> dict:
+    return {"body_pos": {"weight": 0.5, "params": {"k": 100.0}},
+            "body_rot": {"weight": 0.3, "params": {"k": 10.0}},
+            "body_vel": {"weight": 0.1, "params": {"k": 0.1}},
+            "body_angvel": {"weight": 0.1, "params": {"k": 0.1}},
+            "power": {"weight": -0.0005, "params": {}}}
+
+
+@dataclass(frozen=True)
+class ImitationConfig:
+    """The imitation task (a part of the ``train_imitator`` params section)."""
+
+    num_envs: int = 16
+    max_episode_steps: int = 300
+    termination_distance: float = 0.25  # m, any body from its reference
+    action_scale: float = 1.0  # times half of each joint's range
+    power_grace_steps: int = 3  # no power penalty in an episode's first steps (PHC)
+    rewards: dict = field(default_factory=_default_rewards)
+
+
+class ImitationEnv:
+    """Batched imitation env over a ``Simulator`` (the ``pdc.rl`` VecEnv contract)."""
+
+    def __init__(self, cfg: ImitationConfig, library: MotionLibrary, sim: Simulator,
+                 rng: np.random.Generator):
+        if sim.num_envs != cfg.num_envs:
+            raise ValueError(f"simulator has {sim.num_envs} envs, config asks {cfg.num_envs}")
+        self.cfg, self.lib, self.sim, self.rng = cfg, library, sim, rng
+        self.num_envs = cfg.num_envs
+        self.reward_cfg = {k: from_dict(TermConfig, v, f"rewards.{k}")
+                           for k, v in cfg.rewards.items()}
+        f = library.frames
+        self._ref = {k: f[k].astype(np.float64) for k in
+                     ("root_pos", "root_quat", "dof_pos", "dof_vel", "body_pos", "body_quat",
+                      "body_vel", "body_angvel")}
+        lo, hi = sim.ctrl_range[:, 0], sim.ctrl_range[:, 1]
+        self.ctrl_lo, self.ctrl_hi = lo, hi
+        self.action_scale = cfg.action_scale * 0.5 * (hi - lo)
+        self.kp, self.kd = sim.pd_gains
+        self.clip = np.zeros(self.num_envs, dtype=np.int64)
+        self.start = np.zeros(self.num_envs, dtype=np.int64)  # global frame at episode start
+        self.t = np.zeros(self.num_envs, dtype=np.int64)
+        self.targets = np.zeros((self.num_envs, sim.nu))
+        self.auto_reset = True  # False: finished envs keep going (evaluation)
+        self.act_dim = sim.nu
+        self.obs_dim = int(self.observe().shape[1])
+
+    # -- reference ---------------------------------------------------------------------------
+    def _frame(self, offset: int = 0) -> np.ndarray:
+        """Global library frame of each env's reference ``offset`` steps ahead, clamped to
+        the clip's last frame."""
+        last = self.lib.clip_start[self.clip] + self.lib.clip_length[self.clip] - 1
+        return np.minimum(self.start + self.t + offset, last)
+
+    def _ref_at(self, frames: np.ndarray) -> dict[str, np.ndarray]:
+        return {k: v[frames] for k, v in self._ref.items()}
+
+    def reference_body_pos(self) -> np.ndarray:
+        """[N, 52, 3] reference body positions at the current step, world."""
+        return self._ref["body_pos"][self._frame()]
+
+    def at_clip_end(self) -> np.ndarray:
+        """[N] bool: the reference has reached its clip's last frame."""
+        last = self.lib.clip_start[self.clip] + self.lib.clip_length[self.clip] - 1
+        return self.start + self.t >= last
+
+    # -- resets ------------------------------------------------------------------------------
+    def reset_to(self, env_ids: np.ndarray, clips: np.ndarray, frames: np.ndarray) -> None:
+        """Put envs at frame ``frames`` (within the clip) of clips ``clips``, in the
+        reference state."""
+        env_ids = np.asarray(env_ids, dtype=np.int64)
+        if env_ids.size == 0:
+            return
+        self.clip[env_ids] = clips
+        self.start[env_ids] = self.lib.clip_start[clips] + frames
+        self.t[env_ids] = 0
+        ref = self._ref_at(self.start[env_ids])
+        qpos = np.concatenate([ref["root_pos"], ref["root_quat"], ref["dof_pos"]], axis=1)
+        # MuJoCo's free joint: linear velocity in the world, angular velocity in the body frame
+        ang_b = rot.quat_rotate(rot.quat_conj(ref["root_quat"]), ref["body_angvel"][:, 0])
+        qvel = np.concatenate([ref["body_vel"][:, 0], ang_b, ref["dof_vel"]], axis=1)
+        self.sim.reset(env_ids, qpos, qvel)
+        self.targets[env_ids] = np.clip(ref["dof_pos"], self.ctrl_lo, self.ctrl_hi)
+
+    def _reset_random(self, env_ids: np.ndarray) -> None:
+        if len(env_ids) == 0:
+            return
+        clips = self.rng.integers(self.lib.num_clips, size=len(env_ids))
+        span = np.maximum(self.lib.clip_length[clips] - 1, 1)
+        frames = (self.rng.random(len(env_ids)) * span).astype(np.int64)
+        self.reset_to(env_ids, clips, frames)
+
+    def reset(self) -> torch.Tensor:
+        self._reset_random(np.arange(self.num_envs))
+        return self.observe()
+
+    def observe(self) -> torch.Tensor:
+        """[N, obs_dim] observation of the current state."""
+        return torch.from_numpy(self._observe(self.sim.state()))
+
+    def state_dict(self) -> dict:
+        """Everything needed to continue exactly here (checkpoints): episode bookkeeping and
+        the simulator's state."""
+        state = self.sim.state()
+        arrays = {"clip": self.clip, "start": self.start, "t": self.t, "targets": self.targets,
+                  "qpos": state.qpos, "qvel": state.qvel}
+        return {k: torch.from_numpy(np.array(v)) for k, v in arrays.items()}  # torch: safe load
+
+    def load_state_dict(self, d: dict) -> None:
+        for key in ("clip", "start", "t", "targets"):
+            getattr(self, key)[:] = np.asarray(d[key])
+        self.sim.reset(np.arange(self.num_envs), np.asarray(d["qpos"]), np.asarray(d["qvel"]))
+        self.sim.set_targets(self.targets)
+
+    # -- step --------------------------------------------------------------------------------
+    def mean_pose_action(self) -> np.ndarray:
+        """[act_dim] the action whose PD targets are the library's mean joint angles (a
+        standing pose, arms down): a better starting output for a policy than the T-pose."""
+        mean = self._ref["dof_pos"].mean(axis=0)
+        return np.clip(mean, self.ctrl_lo, self.ctrl_hi) / np.maximum(self.action_scale, 1e-6)
+
+    def actions_to_targets(self, actions: np.ndarray) -> np.ndarray:
+        return np.clip(self.action_scale * actions, self.ctrl_lo, self.ctrl_hi)
+
+    def step(self, actions):
+        actions = np.asarray(actions.detach().cpu().numpy() if torch.is_tensor(actions)
+                             else actions, dtype=np.float64)
+        self.targets = self.actions_to_targets(actions)
+        self.sim.set_targets(self.targets)
+        unstable = self.sim.step()
+        self.t += 1
+        state = self.sim.state()
+        ref = self._ref_at(self._frame())
+        ctx = {"body_pos": state.body_pos, "body_quat": state.body_quat,
+               "body_vel": state.body_vel, "body_angvel": state.body_angvel,
+               "ref_pos": ref["body_pos"], "ref_quat": ref["body_quat"],
+               "ref_vel": ref["body_vel"], "ref_angvel": ref["body_angvel"],
+               "torque": self.kp * (self.targets - state.dof_pos) - self.kd * state.dof_vel,
+               "dof_vel": state.dof_vel}
+        reward, parts = combine(terms.REWARD_TERMS, self.reward_cfg, ctx)
+        if "power" in parts:  # as PHC: the first steps after a reset settle, not spend power
+            grace = self.t <= self.cfg.power_grace_steps
+            reward = reward - np.where(grace, parts["power"], 0.0)
+            parts["power"] = np.where(grace, 0.0, parts["power"])
+        distance = terms.max_body_distance(state.body_pos, ref["body_pos"])
+        terminated = (distance > self.cfg.termination_distance) | unstable
+        truncated = ~terminated & (self.at_clip_end() | (self.t >= self.cfg.max_episode_steps))
+        obs = self._observe(state)
+        done = np.flatnonzero(terminated | truncated)
+        info = {"reward_terms": {k: torch.from_numpy(v.astype(np.float32))
+                                 for k, v in parts.items()},
+                "metrics": {"unstable": float(unstable.sum()),
+                            "mean_body_error_m": float(
+                                np.linalg.norm(state.body_pos - ref["body_pos"], axis=-1).mean())},
+                "final_obs": torch.from_numpy(obs.copy())}
+        if done.size and self.auto_reset:
+            self._reset_random(done)
+            obs[done] = self._observe(self.sim.state())[done]
+        return (torch.from_numpy(obs), torch.from_numpy(reward.astype(np.float32)),
+                torch.from_numpy(terminated), torch.from_numpy(truncated), info)
+
+    def _observe(self, state) -> np.ndarray:
+        nxt = self._ref_at(self._frame(1))
+        prop = proprioception(state.body_pos, state.body_quat, state.body_vel,
+                              state.body_angvel, state.contact_force)
+        goal = imitation_goal(state.body_pos, state.body_quat, state.body_vel,
+                              state.body_angvel, nxt["body_pos"], nxt["body_quat"],
+                              nxt["body_vel"], nxt["body_angvel"])
+        return np.concatenate([prop, goal], axis=1).astype(np.float32)

@@ -1,0 +1,79 @@
+"""Imitation metrics (PHC's): every clip from its first frame with the deterministic policy.
+
+- success: the mean body-position error never exceeds 0.5 m during the clip (an env that
+  crosses it has failed and stops there);
+- E_g-mpjpe: mean global body-position error, mm; E_mpjpe: the same relative to the root, mm;
+- E_vel: mean error of per-frame body displacement, mm/frame; E_acc: of per-frame second
+  differences, mm/frame^2.
+Errors are averaged over each clip's simulated frames, then over clips.
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import numpy as np
+import torch
+
+FAIL_DISTANCE = 0.5  # m, mean over bodies
+
+
+def clip_errors(sim_pos: np.ndarray, ref_pos: np.ndarray) -> dict[str, float]:
+    """Errors of one clip from body positions sim_pos, ref_pos [T, B, 3] (world, metres)."""
+    out = {"g_mpjpe_mm": 1000 * float(np.linalg.norm(sim_pos - ref_pos, axis=-1).mean()),
+           "mpjpe_mm": 1000 * float(np.linalg.norm((sim_pos - sim_pos[:, :1])
+                                                   - (ref_pos - ref_pos[:, :1]), axis=-1).mean())}
+    if len(sim_pos) >= 2:
+        out["vel_mm_per_frame"] = 1000 * float(np.linalg.norm(
+            np.diff(sim_pos, axis=0) - np.diff(ref_pos, axis=0), axis=-1).mean())
+    if len(sim_pos) >= 3:
+        out["acc_mm_per_frame2"] = 1000 * float(np.linalg.norm(
+            np.diff(sim_pos, 2, axis=0) - np.diff(ref_pos, 2, axis=0), axis=-1).mean())
+    return out
+
+
+def evaluate_imitation(env, policy: Callable[[torch.Tensor], torch.Tensor]) -> dict:
+    """Run every clip of ``env.lib`` once from frame 0 with ``policy`` (obs -> actions, no
+    noise); the env's own early termination is ignored (PHC's evaluation). Returns summary
+    metrics and a per-clip list."""
+    lib, num = env.lib, env.num_envs
+    auto_reset = env.auto_reset
+    env.auto_reset = False
+    per_clip = []
+    try:
+        for first in range(0, lib.num_clips, num):
+            group = np.arange(first, min(first + num, lib.num_clips))
+            clips = np.concatenate([group, np.full(num - len(group), group[0])])
+            env.reset_to(np.arange(num), clips, np.zeros(num, dtype=np.int64))
+            obs = env.observe()
+            sim_traj = [[env.sim.state().body_pos[i]] for i in range(len(group))]
+            ref_traj = [[env.reference_body_pos()[i]] for i in range(len(group))]
+            active = np.ones(len(group), dtype=bool)
+            failed = np.zeros(len(group), dtype=bool)
+            while active.any():
+                with torch.no_grad():
+                    actions = policy(obs)
+                obs, _, _, truncated, _ = env.step(actions)
+                pos, ref = env.sim.state().body_pos, env.reference_body_pos()
+                err = np.linalg.norm(pos - ref, axis=-1).mean(axis=-1)
+                for i in np.flatnonzero(active):
+                    sim_traj[i].append(pos[i])
+                    ref_traj[i].append(ref[i])
+                    if err[i] > FAIL_DISTANCE:
+                        failed[i], active[i] = True, False
+                    elif env.at_clip_end()[i]:
+                        active[i] = False
+            for i, clip in enumerate(group):
+                row = {"clip": str(lib.clip_names[clip]), "success": not failed[i],
+                       "frames": len(sim_traj[i])}
+                row.update(clip_errors(np.array(sim_traj[i]), np.array(ref_traj[i])))
+                per_clip.append(row)
+    finally:
+        env.auto_reset = auto_reset
+    keys = ("g_mpjpe_mm", "mpjpe_mm", "vel_mm_per_frame", "acc_mm_per_frame2")
+    summary = {"clips": len(per_clip),
+               "success_rate": float(np.mean([r["success"] for r in per_clip]))}
+    for k in keys:
+        vals = [r[k] for r in per_clip if k in r]
+        summary[k] = float(np.mean(vals)) if vals else float("nan")
+    return {"summary": summary, "per_clip": per_clip}

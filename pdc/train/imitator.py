@@ -1,0 +1,172 @@
+"""The ``train_imitator`` stage's work: PHC-X, one PPO policy imitating every clip.
+
+Trains in the checkpoint folder (resumable: a killed run continues from its newest
+checkpoint), then evaluates the deterministic policy on every clip and writes the model folder
+(weights, resolved config, git revision) and the metrics.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+import logging
+import os
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from pdc.config import from_dict
+from pdc.data.motionlib import MotionLibrary
+from pdc.envs.imitation import ImitationConfig, ImitationEnv
+from pdc.eval.imitation import evaluate_imitation
+from pdc.humanoid.builder import HumanoidConfig, build_model
+from pdc.io import write_json
+from pdc.models.mlp import MLPActorCritic
+from pdc.rl.config import MLPConfig, PPOConfig, RunnerConfig
+from pdc.rl.runner import Runner
+from pdc.sim.cpu import CpuSimulator
+from pdc.train.provenance import git_revision
+
+log = logging.getLogger(__name__)
+
+
+class CheckpointMismatch(RuntimeError):
+    """The checkpoint folder holds a run of another configuration."""
+
+
+@dataclass(frozen=True)
+class TrainImitatorConfig:
+    """The ``train_imitator`` params section."""
+
+    seed: int = 0
+    num_envs: int = 16
+    num_threads: int = 0  # simulation threads; 0 = every CPU of this process
+    substeps: int = 4  # physics steps (120 Hz) per policy step (30 Hz)
+    init_mean_pose: bool = True  # start the policy at the library's mean pose, not the T-pose
+    env: ImitationConfig = field(default_factory=ImitationConfig)
+    model: MLPConfig = field(default_factory=MLPConfig)
+    ppo: PPOConfig = field(default_factory=PPOConfig)
+    runner: RunnerConfig = field(default_factory=RunnerConfig)
+
+
+@dataclass(frozen=True)
+class ImitatorPaths:
+    motions: Path
+    checkpoints: Path  # persistent: checkpoints, TensorBoard events, history.csv
+    model_dir: Path
+    metrics: Path
+    plots: Path  # training curve CSV (DVC plots)
+
+
+def make_env(cfg: TrainImitatorConfig, library: MotionLibrary) -> ImitationEnv:
+    model = build_model(HumanoidConfig())
+    sim = CpuSimulator(model, cfg.num_envs, substeps=cfg.substeps,
+                       num_threads=cfg.num_threads or None)
+    env_cfg = dataclasses.replace(cfg.env, num_envs=cfg.num_envs)
+    return ImitationEnv(env_cfg, library, sim, np.random.default_rng(cfg.seed))
+
+
+def make_policy(cfg: TrainImitatorConfig, obs_dim: int, act_dim: int) -> MLPActorCritic:
+    generator = torch.Generator().manual_seed(cfg.seed)
+    return MLPActorCritic.from_configs(obs_dim, act_dim, cfg.model, cfg.ppo, generator=generator)
+
+
+def deterministic(policy: MLPActorCritic):
+    return lambda obs: policy.action_mean(obs)
+
+
+def train_imitator(cfg: TrainImitatorConfig, paths: ImitatorPaths) -> dict:
+    """Train (or resume), evaluate, write the model folder and metrics; return the metrics."""
+    torch.manual_seed(cfg.seed)
+    library = MotionLibrary.load(paths.motions)
+    env = make_env(cfg, library)
+    policy = make_policy(cfg, env.obs_dim, env.act_dim)
+    if cfg.init_mean_pose:
+        policy.set_action_bias(torch.from_numpy(env.mean_pose_action()).float())
+    paths.checkpoints.mkdir(parents=True, exist_ok=True)
+
+    untrained_path = paths.checkpoints / "untrained_metrics.json"
+    if not untrained_path.exists():  # measured once, before any training, for comparison
+        write_json(untrained_path, evaluate_imitation(env, deterministic(policy))["summary"])
+    resolved = {"train_imitator": dataclasses.asdict(cfg), "obs_dim": env.obs_dim,
+                "act_dim": env.act_dim, "motions": str(paths.motions),
+                "revision": git_revision()}
+    try:
+        runner = Runner(env, policy, cfg.ppo, cfg.runner, paths.checkpoints,
+                        log_dir=paths.checkpoints / "tensorboard",
+                        history_path=paths.checkpoints / "history.csv", config=resolved)
+    except (RuntimeError, KeyError, ValueError) as exc:
+        raise CheckpointMismatch(f"{paths.checkpoints}: cannot resume from this checkpoint "
+                                 f"folder ({exc}); it was written with another model or task "
+                                 "config: delete the folder to start over") from exc
+    if runner.resumed_from:
+        log.info("resumed from %s (iteration %d, %d samples)", runner.resumed_from,
+                 runner.iteration, runner.samples)
+    start = time.perf_counter()
+    env.reset()
+    runner.learn()
+    train_seconds = time.perf_counter() - start
+
+    policy.eval()
+    result = evaluate_imitation(env, deterministic(policy))
+    metrics = {**result["summary"], "untrained": _load_json(untrained_path),
+               "iterations": runner.iteration, "samples": runner.samples,
+               "train_seconds_this_run": round(train_seconds, 1),
+               "unstable_resets": env.sim.num_unstable}
+    write_json(paths.metrics, metrics)
+    save_model(paths.model_dir, policy, resolved, metrics)
+    write_json(paths.model_dir / "eval_per_clip.json", result["per_clip"])
+    _copy_history(paths.checkpoints / "history.csv", paths.plots)
+    env.sim.close()
+    return metrics
+
+
+def save_model(folder: Path, policy: MLPActorCritic, resolved: dict, metrics: dict) -> None:
+    folder.mkdir(parents=True, exist_ok=True)
+    tmp = folder / ".policy.pt.tmp"
+    torch.save(policy.state_dict(), tmp)
+    tmp.replace(folder / "policy.pt")
+    write_json(folder / "config.json", resolved)
+    (folder / "revision.txt").write_text(resolved["revision"] + "\n")
+    (folder / "README.md").write_text(
+        "# PHC-X motion imitator\n\n"
+        "- `policy.pt`: `pdc.models.mlp.MLPActorCritic` state dict (observation normaliser "
+        "included); build it with `pdc.train.imitator.load_imitator(folder)`.\n"
+        "- `config.json`: the resolved `train_imitator` config, obs/act sizes, git revision.\n"
+        "- `eval_per_clip.json`: success and errors of every clip (deterministic policy).\n"
+        f"- success rate {metrics['success_rate']:.3f}, E_mpjpe {metrics['mpjpe_mm']:.1f} mm "
+        f"after {metrics['samples']} samples.\n")
+
+
+def load_imitator(folder: str | Path) -> tuple[MLPActorCritic, dict]:
+    """The trained PHC-X policy and its resolved config, from a model folder."""
+    folder = Path(folder)
+    if not (folder / "policy.pt").is_file():
+        raise FileNotFoundError(f"{folder}: no policy.pt (run `dvc repro train_imitator`)")
+    resolved = json.loads((folder / "config.json").read_text())
+    cfg = from_dict(TrainImitatorConfig, resolved["train_imitator"], f"{folder}/config.json")
+    policy = make_policy(cfg, resolved["obs_dim"], resolved["act_dim"])
+    policy.load_state_dict(torch.load(folder / "policy.pt", weights_only=True))
+    policy.eval()
+    return policy, resolved
+
+
+def _load_json(path: Path) -> dict:
+    return json.loads(path.read_text())
+
+
+def _copy_history(src: Path, dst: Path) -> None:
+    """The training curve for DVC plots: iteration, samples, reward, episode length, ..."""
+    if not src.exists():
+        return
+    dst.parent.mkdir(parents=True, exist_ok=True)
+    with src.open() as f:
+        rows = list(csv.reader(f))
+    tmp = dst.with_name(f".{dst.name}.tmp")
+    with tmp.open("w", newline="") as f:
+        csv.writer(f).writerows(rows)
+    os.replace(tmp, dst)

@@ -1,0 +1,51 @@
+"""Stage `train_imitator`: PHC-X, PPO motion imitation of the whole motion library.
+
+    python stages/train_imitator.py [--motions F --checkpoints DIR --out DIR --metrics F
+                                     --plots F --params params.yaml]
+
+Resumable: run it again after an interruption and it continues from the newest checkpoint in
+--checkpoints (delete that folder to start over).
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+from pathlib import Path
+
+from pdc.config import load_section
+from pdc.train.imitator import (CheckpointMismatch, ImitatorPaths, TrainImitatorConfig,
+                                train_imitator)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--motions", default="data/processed/motions/motions.npz")
+    parser.add_argument("--checkpoints", default="checkpoints/phc_x",
+                        help="checkpoints, TensorBoard events and history (kept across runs)")
+    parser.add_argument("--out", default="models/phc_x", help="model folder")
+    parser.add_argument("--metrics", default="metrics/phc_x.json")
+    parser.add_argument("--plots", default="metrics/phc_x_train.csv")
+    parser.add_argument("--params", default="params.yaml")
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(message)s")
+    cfg = load_section(TrainImitatorConfig, "train_imitator", args.params)
+    paths = ImitatorPaths(motions=Path(args.motions), checkpoints=Path(args.checkpoints),
+                          model_dir=Path(args.out), metrics=Path(args.metrics),
+                          plots=Path(args.plots))
+    try:
+        m = train_imitator(cfg, paths)
+    except (FileNotFoundError, CheckpointMismatch) as exc:
+        print(f"train_imitator: {exc}", file=sys.stderr)
+        return 1
+    u = m["untrained"]
+    print(f"train_imitator: {m['samples']} samples; success {m['success_rate']:.3f} "
+          f"(untrained {u['success_rate']:.3f}), E_mpjpe {m['mpjpe_mm']:.1f} mm "
+          f"(untrained {u['mpjpe_mm']:.1f}), E_g-mpjpe {m['g_mpjpe_mm']:.1f} mm")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

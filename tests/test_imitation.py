@@ -1,0 +1,175 @@
+"""The imitation task: hand-computed reward terms, heading-frame observations, the env contract."""
+
+import numpy as np
+import pytest
+import torch
+
+from pdc.data import rotations as rot
+from pdc.data.motionlib import MotionLibrary
+from pdc.envs import imitation_terms as terms
+from pdc.envs.imitation import ImitationConfig, ImitationEnv
+from pdc.envs.observations import heading_inverse, imitation_goal, proprioception
+from pdc.envs.terms import TermConfig, combine
+from pdc.eval.imitation import clip_errors, evaluate_imitation
+from pdc.humanoid.builder import build_model
+from pdc.sim.cpu import CpuSimulator
+
+
+def _ctx(n=2, b=3):
+    z = np.zeros((n, b, 3))
+    q = np.tile([1.0, 0, 0, 0], (n, b, 1))
+    return {"body_pos": z.copy(), "ref_pos": z.copy(), "body_quat": q.copy(),
+            "ref_quat": q.copy(), "body_vel": z.copy(), "ref_vel": z.copy(),
+            "body_angvel": z.copy(), "ref_angvel": z.copy(),
+            "torque": np.zeros((n, 4)), "dof_vel": np.zeros((n, 4))}
+
+
+def test_reward_terms_hand_computed():
+    ctx = _ctx()
+    ctx["ref_pos"][0, :, 0] = 0.1  # every body 10 cm off along x in env 0
+    # mean over bodies and components of 0.01, 0, 0 -> 0.01 / 3
+    np.testing.assert_allclose(terms.body_pos(ctx), [np.exp(-100 * 0.01 / 3), 1.0])
+    half = np.array([np.cos(0.25), 0, 0, np.sin(0.25)])  # 0.5 rad about z
+    ctx["ref_quat"][1, 0] = half  # one of three bodies rotated 0.5 rad in env 1
+    np.testing.assert_allclose(terms.body_rot(ctx), [1.0, np.exp(-10 * 0.25 / 3)])
+    ctx["ref_vel"][:, :, 2] = 3.0
+    np.testing.assert_allclose(terms.body_vel(ctx), np.exp(-0.1 * 9 / 3))
+    ctx["torque"][0] = [10, -10, 0, 1]
+    ctx["dof_vel"][0] = [1, 2, 5, -3]
+    np.testing.assert_allclose(terms.power(ctx), [10 + 20 + 0 + 3, 0])
+    total, parts = combine(terms.REWARD_TERMS, {"body_pos": TermConfig(0.5),
+                                                "power": TermConfig(-0.01)}, ctx)
+    np.testing.assert_allclose(total, 0.5 * terms.body_pos(ctx) - 0.01 * terms.power(ctx))
+    assert set(parts) == {"body_pos", "power"}
+    with pytest.raises(ValueError, match="unknown reward term"):
+        combine(terms.REWARD_TERMS, {"nope": TermConfig()}, ctx)
+
+
+def test_max_body_distance():
+    a = np.zeros((1, 2, 3))
+    b = a.copy()
+    b[0, 1] = [0.3, 0.4, 0.0]
+    assert terms.max_body_distance(a, b)[0] == pytest.approx(0.5)
+
+
+def test_observations_invariant_to_heading_and_position():
+    """Rotating the whole scene about z and moving it on the ground leaves every observation
+    unchanged (they are in the root's heading frame), except nothing."""
+    rng = np.random.default_rng(0)
+    n, b = 3, 52
+    pos = rng.normal(size=(n, b, 3))
+    quat = rot.quat_normalize(rng.normal(size=(n, b, 4)))
+    vel, ang = rng.normal(size=(n, b, 3)), rng.normal(size=(n, b, 3))
+    ref = [rng.normal(size=(n, b, 3)), rot.quat_normalize(rng.normal(size=(n, b, 4))),
+           rng.normal(size=(n, b, 3)), rng.normal(size=(n, b, 3))]
+    force = rng.normal(size=(n, 30, 3))
+    yaw = np.array([np.cos(0.6), 0, 0, np.sin(0.6)])
+    shift = np.array([2.0, -1.0, 0.0])
+
+    def move_p(p):
+        return rot.quat_rotate(np.broadcast_to(yaw, p.shape[:-1] + (4,)), p) + shift
+
+    def move_v(v):
+        return rot.quat_rotate(np.broadcast_to(yaw, v.shape[:-1] + (4,)), v)
+
+    def move_q(q):
+        return rot.quat_mul(np.broadcast_to(yaw, q.shape), q)
+
+    p0 = proprioception(pos, quat, vel, ang, force)
+    p1 = proprioception(move_p(pos), move_q(quat), move_v(vel), move_v(ang), force)
+    np.testing.assert_allclose(p0, p1, atol=1e-9)
+    g0 = imitation_goal(pos, quat, vel, ang, *ref)
+    g1 = imitation_goal(move_p(pos), move_q(quat), move_v(vel), move_v(ang), move_p(ref[0]),
+                        move_q(ref[1]), move_v(ref[2]), move_v(ref[3]))
+    np.testing.assert_allclose(g0, g1, atol=1e-9)
+    # the heading frame turns the root's forward axis onto +x
+    fwd = rot.quat_rotate(rot.quat_mul(heading_inverse(quat[:, 0]), quat[:, 0]),
+                          np.tile([1.0, 0, 0], (n, 1)))
+    np.testing.assert_allclose(fwd[:, 1], 0.0, atol=1e-9)
+    assert np.all(fwd[:, 0] > 0)
+
+
+def test_clip_errors_hand_computed():
+    ref = np.zeros((3, 2, 3))
+    sim = ref.copy()
+    sim[:, :, 0] = 0.01  # 1 cm off everywhere, constant: no velocity or acceleration error
+    e = clip_errors(sim, ref)
+    assert e["g_mpjpe_mm"] == pytest.approx(10.0)
+    assert e["mpjpe_mm"] == pytest.approx(0.0)
+    assert e["vel_mm_per_frame"] == pytest.approx(0.0)
+    sim[2, :, 0] = 0.03  # the last frame jumps 2 cm more
+    e = clip_errors(sim, ref)
+    assert e["vel_mm_per_frame"] == pytest.approx(20.0 / 2)
+    assert e["acc_mm_per_frame2"] == pytest.approx(20.0)
+
+
+@pytest.fixture(scope="module")
+def env(mini_library):
+    lib = MotionLibrary.load(mini_library)
+    sim = CpuSimulator(build_model(), 4, num_threads=1)
+    env = ImitationEnv(ImitationConfig(num_envs=4), lib, sim, np.random.default_rng(0))
+    yield env
+    sim.close()
+
+
+def test_env_contract(env):
+    obs = env.reset()
+    assert obs.shape == (4, env.obs_dim) and obs.dtype == torch.float32
+    assert env.act_dim == 153
+    for _ in range(5):
+        obs, reward, term, trunc, info = env.step(torch.zeros(4, env.act_dim))
+        assert obs.shape == (4, env.obs_dim) and torch.isfinite(obs).all()
+        assert reward.shape == (4,) and term.dtype == torch.bool and trunc.dtype == torch.bool
+        assert not (term & trunc).any()
+        total = sum(info["reward_terms"].values())
+        torch.testing.assert_close(total, reward, atol=1e-5, rtol=1e-5)
+        assert info["final_obs"].shape == obs.shape
+
+
+def test_reset_puts_the_humanoid_on_its_reference(env):
+    clips = np.array([0, 1, 2, 3]) % env.lib.num_clips
+    env.reset_to(np.arange(4), clips, np.array([0, 3, 5, 1]))
+    np.testing.assert_allclose(env.sim.state().body_pos, env.reference_body_pos(), atol=1e-5)
+
+
+def test_far_from_reference_terminates_and_clip_end_truncates(env):
+    env.reset()
+    # env 1: the humanoid 1 m beside its reference -> terminated
+    state = env.sim.state()
+    qpos = state.qpos[1:2].copy()
+    qpos[0, 0] += 1.0
+    env.sim.reset(np.array([1]), qpos, state.qvel[1:2])
+    # env 2: one step before its clip's end -> truncated, not terminated
+    c = int(env.clip[2])
+    env.reset_to(np.array([2]), np.array([c]), np.array([env.lib.clip_length[c] - 2]))
+    hold = torch.from_numpy(env.targets / env.action_scale)
+    _, _, term, trunc, info = env.step(hold)
+    assert term[1] and not trunc[1]
+    assert trunc[2] and not term[2]
+    # the final observation of a finished env is its last one, not the reset's
+    assert not torch.equal(info["final_obs"][1], env.observe()[1])
+
+
+def test_same_seed_same_rollout(mini_library):
+    lib = MotionLibrary.load(mini_library)
+    outs = []
+    for _ in range(2):
+        sim = CpuSimulator(build_model(), 2, num_threads=2)
+        e = ImitationEnv(ImitationConfig(num_envs=2), lib, sim, np.random.default_rng(7))
+        obs = e.reset()
+        for _ in range(3):
+            obs, *_ = e.step(torch.full((2, e.act_dim), 0.01))
+        outs.append(obs)
+        sim.close()
+    torch.testing.assert_close(outs[0], outs[1], rtol=0, atol=0)
+
+
+def test_evaluation_runs_every_clip(env):
+    ref_policy = lambda obs: torch.from_numpy(  # noqa: E731 - the reference's own angles
+        env._ref["dof_pos"][env._frame(1)] / env.action_scale)
+    res = evaluate_imitation(env, ref_policy)
+    assert res["summary"]["clips"] == env.lib.num_clips == len(res["per_clip"])
+    zero = evaluate_imitation(env, lambda obs: torch.zeros(4, env.act_dim))
+    # replaying the reference's angles tracks far better than holding the T-pose
+    assert res["summary"]["mpjpe_mm"] < zero["summary"]["mpjpe_mm"]
+    assert env.auto_reset

@@ -1,0 +1,97 @@
+"""The train_imitator stage: learning on the mini clips, and resuming after a real kill."""
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+from pdc.config import from_dict
+from pdc.tools.imitator_curve import evaluate_checkpoints, plot
+from pdc.train.imitator import (CheckpointMismatch, ImitatorPaths, TrainImitatorConfig,
+                                load_imitator, train_imitator)
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def _section(iterations: int, save_every: int, **over) -> dict:
+    section = {
+        "seed": 0, "num_envs": 8, "num_threads": 1,
+        "init_mean_pose": False,  # from the T-pose: learning shows within a minute
+        "model": {"actor_hidden": [128, 128], "critic_hidden": [128, 128]},
+        "ppo": {"horizon": 16, "lr": 1e-4, "desired_kl": 0.01, "epochs": 4, "minibatches": 2,
+                "action_sigma": 0.1},
+        "runner": {"iterations": iterations, "save_every": save_every, "keep_checkpoints": 2,
+                   "progress": False},
+    }
+    section.update(over)
+    return section
+
+
+def _paths(root: Path, motions: Path) -> ImitatorPaths:
+    return ImitatorPaths(motions=motions, checkpoints=root / "ckpt", model_dir=root / "model",
+                         metrics=root / "metrics.json", plots=root / "train.csv")
+
+
+def test_training_beats_the_untrained_policy(mini_library, tmp_path):
+    cfg = from_dict(TrainImitatorConfig, _section(iterations=40, save_every=20))
+    m = train_imitator(cfg, _paths(tmp_path, mini_library))
+    assert m["samples"] == 40 * 16 * 8
+    # the deterministic policy tracks better than before training (fixed seed)
+    assert m["mpjpe_mm"] < m["untrained"]["mpjpe_mm"]
+    assert m["g_mpjpe_mm"] < m["untrained"]["g_mpjpe_mm"]
+    policy, resolved = load_imitator(tmp_path / "model")
+    assert resolved["act_dim"] == 153 and (tmp_path / "model" / "revision.txt").exists()
+    rows = list(csv.DictReader((tmp_path / "train.csv").open()))
+    assert len(rows) == 40 and float(rows[-1]["samples"]) == m["samples"]
+    # a finished run asked for more iterations continues from its last checkpoint
+    cfg = from_dict(TrainImitatorConfig, _section(iterations=41, save_every=20))
+    assert train_imitator(cfg, _paths(tmp_path, mini_library))["samples"] == 41 * 16 * 8
+    # the curve tool evaluates each kept checkpoint and plots success and errors by samples
+    rows = evaluate_checkpoints(tmp_path / "ckpt", mini_library)
+    assert [r["samples"] for r in rows] == [40 * 16 * 8, 41 * 16 * 8]
+    plot(rows, tmp_path / "curve.png", "test")
+    assert (tmp_path / "curve.png").stat().st_size > 1000
+    # another network shape cannot resume from these checkpoints: a clear error
+    other = _section(iterations=42, save_every=20, model={"actor_hidden": [32]})
+    with pytest.raises(CheckpointMismatch, match="delete the folder"):
+        train_imitator(from_dict(TrainImitatorConfig, other), _paths(tmp_path, mini_library))
+
+
+def _run_stage(params: Path, root: Path, motions: Path) -> subprocess.Popen:
+    cmd = [sys.executable, str(REPO / "stages" / "train_imitator.py"), "--params", str(params),
+           "--motions", str(motions), "--checkpoints", str(root / "ckpt"),
+           "--out", str(root / "model"), "--metrics", str(root / "metrics.json"),
+           "--plots", str(root / "train.csv")]
+    return subprocess.Popen(cmd, cwd=root, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            text=True, env={**os.environ, "PYTHONPATH": str(REPO)})
+
+
+def test_killed_training_resumes_from_its_last_checkpoint(mini_library, tmp_path):
+    params = tmp_path / "params.yaml"
+    params.write_text(yaml.safe_dump({"train_imitator": _section(iterations=8, save_every=1)}))
+    proc = _run_stage(params, tmp_path, mini_library)
+    ckpt = tmp_path / "ckpt"
+    deadline = time.time() + 120
+    while time.time() < deadline and not list(ckpt.glob("ckpt_000003.pt")):
+        time.sleep(0.1)
+        assert proc.poll() is None, proc.stdout.read()
+    proc.send_signal(signal.SIGKILL)  # a real kill, mid-training
+    proc.wait()
+    assert not (tmp_path / "metrics.json").exists()
+    done = max(int(p.stem.split("_")[1]) for p in ckpt.glob("ckpt_*.pt"))
+    assert 3 <= done < 8
+    proc = _run_stage(params, tmp_path, mini_library)
+    out, _ = proc.communicate(timeout=300)
+    assert proc.returncode == 0, out
+    assert f"resumed from {ckpt / f'ckpt_{done:06d}.pt'}" in out
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    assert metrics["iterations"] == 8 and metrics["samples"] == 8 * 16 * 8
+    history = [int(r["iteration"]) for r in csv.DictReader((ckpt / "history.csv").open())]
+    assert history == list(range(1, 9))  # no iteration lost or repeated
