@@ -1,0 +1,65 @@
+# Paper-scale parameters (PDC / PHC-X), beside the mini defaults in params.yaml.
+# Use them with the real data sets:  cp params-paper.yaml params.yaml && make run
+# or per key:  dvc exp run -S train_imitator.num_envs=3072 ...
+# Values from the papers: lr 2e-5, action_sigma 0.05, gamma 0.99, clip 0.2 (PHC-X). The network
+# sizes follow PHC+/PULSE; num_envs, epochs, minibatches and iterations are our estimates for
+# ~10^9 samples (see docs/imitation.md). On CPU one env-step costs ~0.4 ms per core.
+mini_data:
+  seed: 0
+  duration_scale: 1.0
+  amass: true
+  grab: true
+  table_height: 0.9
+retarget:
+  seed: 0
+  fps: 30.0
+  min_length_s: 1.0
+  max_floor_offset: 0.1
+  max_joint_speed: 100.0
+  max_root_speed: 12.0
+  min_upright: 0.5
+  smplx_model: ''
+data:
+  amass: data/raw/amass
+  grab: data/raw/grab
+train_imitator:
+  seed: 0
+  num_envs: 3072
+  num_threads: 0
+  substeps: 4
+  init_mean_pose: true
+  env:
+    max_episode_steps: 300
+    termination_distance: 0.25
+    action_scale: 1.0
+  model:
+    actor_hidden:
+    - 2048
+    - 1536
+    - 1024
+    - 1024
+    - 512
+    - 512
+    critic_hidden:
+    - 2048
+    - 1536
+    - 1024
+    - 1024
+    - 512
+    - 512
+    activation: silu
+  ppo:
+    horizon: 32
+    gamma: 0.99
+    lam: 0.95
+    clip: 0.2
+    lr: 2.0e-05
+    desired_kl: 0.0
+    epochs: 5
+    minibatches: 4
+    action_sigma: 0.05
+  runner:
+    iterations: 100000
+    save_every: 250
+    keep_checkpoints: 5
+    seed: 0
