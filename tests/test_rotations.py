@@ -72,8 +72,9 @@ def test_angular_velocity_of_constant_spin():
     np.testing.assert_allclose(rot.quat_log_velocity(q, dt), np.tile(w, (10, 1)), atol=1e-9)
 
 
-def test_quat_continuous_removes_sign_flips():
-    q = np.tile([0.0, 0.0, 0.0, 1.0], (5, 1))
-    q[2] *= -1
-    out = rot.quat_continuous(q)
-    assert np.all(np.sum(out[1:] * out[:-1], axis=-1) > 0)
+@pytest.mark.parametrize("order", ORDERS)
+def test_quat_to_euler_equals_the_matrix_route(order):
+    rng = np.random.default_rng(3)
+    q = rot.quat_normalize(rng.normal(size=(400, 4)))
+    np.testing.assert_allclose(rot.quat_to_euler(q, order),
+                               rot.matrix_to_euler(rot.quat_to_matrix(q), order), atol=1e-9)

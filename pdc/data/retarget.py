@@ -10,7 +10,7 @@ point touches z = 0; finite-difference velocities; cleaning checks.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import mujoco
 import numpy as np
@@ -53,7 +53,6 @@ class Clip:
     body_vel: np.ndarray
     body_angvel: np.ndarray
     finger_clipped: float = 0.0  # fraction of finger angles clipped to their ranges
-    extras: dict = field(default_factory=dict)
 
 
 class DroppedClip(Exception):

@@ -105,15 +105,6 @@ def quat_slerp(a: np.ndarray, b: np.ndarray, t: np.ndarray) -> np.ndarray:
     return quat_normalize(wa * a + wb * b)
 
 
-def quat_continuous(q: np.ndarray, axis: int = 0) -> np.ndarray:
-    """Flip signs along ``axis`` (time) so consecutive quaternions lie in the same hemisphere."""
-    q = np.moveaxis(q.copy(), axis, 0)
-    dots = np.sum(q[1:] * q[:-1], axis=-1)
-    flips = np.cumprod(np.where(dots < 0, -1.0, 1.0), axis=0)
-    q[1:] *= flips[..., None]
-    return np.moveaxis(q, 0, axis)
-
-
 _AXIS = {"x": 0, "y": 1, "z": 2}
 
 
