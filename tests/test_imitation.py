@@ -143,8 +143,10 @@ def test_far_from_reference_terminates_and_clip_end_truncates(env):
     c = int(env.clip[2])
     env.reset_to(np.array([2]), np.array([c]), np.array([env.lib.clip_length[c] - 2]))
     hold = torch.from_numpy(env.targets / env.action_scale)
-    _, _, term, trunc, info = env.step(hold)
+    obs, _, term, trunc, info = env.step(hold)
     assert term[1] and not trunc[1]
+    # finished envs were reset: their rows are the new episode's first observation
+    torch.testing.assert_close(obs[[1, 2]], env.observe()[[1, 2]])
     assert trunc[2] and not term[2]
     # the final observation of a finished env is its last one, not the reset's
     assert not torch.equal(info["final_obs"][1], env.observe()[1])

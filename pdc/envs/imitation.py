@@ -182,12 +182,15 @@ class ImitationEnv:
                 "final_obs": torch.from_numpy(obs.copy())}
         if done.size and self.auto_reset:
             self._reset_random(done)
-            obs[done] = self._observe(self.sim.state())[done]
+            obs[done] = self._observe(self.sim.state().rows(done), done)
         return (torch.from_numpy(obs), torch.from_numpy(reward.astype(np.float32)),
                 torch.from_numpy(terminated), torch.from_numpy(truncated), info)
 
-    def _observe(self, state) -> np.ndarray:
-        nxt = self._ref_at(self._frame(1))
+    def _observe(self, state, env_ids: np.ndarray | None = None) -> np.ndarray:
+        """Observations [len(state), obs_dim] of ``state``, the state of envs ``env_ids``
+        (all when None)."""
+        frames = self._frame(1)
+        nxt = self._ref_at(frames if env_ids is None else frames[env_ids])
         prop = proprioception(state.body_pos, state.body_quat, state.body_vel,
                               state.body_angvel, state.contact_force)
         goal = imitation_goal(state.body_pos, state.body_quat, state.body_vel,

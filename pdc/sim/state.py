@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -33,3 +33,7 @@ class SimState:
     @property
     def num_envs(self) -> int:
         return self.time.shape[0]
+
+    def rows(self, env_ids: np.ndarray) -> "SimState":
+        """The state of envs ``env_ids`` only (every array indexed on its first axis)."""
+        return SimState(**{f.name: getattr(self, f.name)[env_ids] for f in fields(self)})
