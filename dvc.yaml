@@ -51,11 +51,25 @@ stages:
       --plots metrics/phc_x_train.csv
     deps:
       - stages/train_imitator.py
-      - pdc/train
-      - pdc/envs
-      - pdc/eval
-      - pdc/rl
-      - pdc/models
+      - pdc/train/imitator.py
+      - pdc/train/provenance.py
+      - pdc/envs/imitation.py
+      - pdc/envs/imitation_terms.py
+      - pdc/envs/observations.py
+      - pdc/envs/terms.py
+      - pdc/eval/imitation.py
+      - pdc/rl/__init__.py
+      - pdc/rl/actor_critic.py
+      - pdc/rl/checkpoint.py
+      - pdc/rl/config.py
+      - pdc/rl/history.py
+      - pdc/rl/normalizer.py
+      - pdc/rl/ppo.py
+      - pdc/rl/runner.py
+      - pdc/rl/storage.py
+      - pdc/rl/vecenv.py
+      - pdc/models/__init__.py
+      - pdc/models/mlp.py
       - pdc/sim
       - pdc/humanoid
       - pdc/data/motionlib.py
@@ -78,3 +92,49 @@ stages:
           cache: false
           x: samples
           y: episode/return
+
+  distill_prior:
+    cmd: >-
+      python stages/distill_prior.py --teacher models/phc_x
+      --motions data/processed/motions/motions.npz --checkpoints checkpoints/pulse_x
+      --out models/pulse_x --metrics metrics/pulse_x.json --plots metrics/pulse_x_train.csv
+    deps:
+      - stages/distill_prior.py
+      - pdc/train/prior.py
+      - pdc/train/imitator.py
+      - pdc/train/provenance.py
+      - pdc/envs/latent.py
+      - pdc/envs/imitation.py
+      - pdc/envs/imitation_terms.py
+      - pdc/envs/observations.py
+      - pdc/envs/terms.py
+      - pdc/eval/imitation.py
+      - pdc/rl/dagger.py
+      - pdc/rl/checkpoint.py
+      - pdc/rl/history.py
+      - pdc/rl/normalizer.py
+      - pdc/rl/config.py
+      - pdc/models/pulse.py
+      - pdc/models/mlp.py
+      - pdc/sim
+      - pdc/humanoid
+      - pdc/data/motionlib.py
+      - pdc/data/rotations.py
+      - pdc/config.py
+      - pdc/io.py
+      - models/phc_x
+      - data/processed/motions/motions.npz
+    params:
+      - distill_prior
+    outs:
+      - checkpoints/pulse_x:
+          persist: true   # resume from here; delete it to distill from scratch
+      - models/pulse_x
+    metrics:
+      - metrics/pulse_x.json:
+          cache: false
+    plots:
+      - metrics/pulse_x_train.csv:
+          cache: false
+          x: samples
+          y: dagger/action_mse

@@ -26,6 +26,7 @@ train_imitator:
   seed: 0
   num_envs: 3072
   num_threads: 0
+  torch_threads: 0
   substeps: 4
   init_mean_pose: true
   env:
@@ -63,3 +64,20 @@ train_imitator:
     save_every: 250
     keep_checkpoints: 5
     seed: 0
+distill_prior:
+  seed: 0
+  num_envs: 3072
+  num_threads: 0
+  torch_threads: 0
+  init_mean_pose: true
+  init_normalizer_from_teacher: true
+  model:
+    latent_dim: 48
+    encoder_hidden: [3072, 1024, 512]
+    decoder_hidden: [3072, 1024, 512]
+    prior_hidden: [3072, 1024, 512]
+    activation: silu
+    residual_encoder: true
+  dagger: {iterations: 10000, horizon: 32, epochs: 5, minibatches: 4, lr: 0.0005, max_grad_norm: 1.0, save_every: 250, keep_checkpoints: 5, seed: 0}
+  loss: {kl_weight_start: 0.001, kl_weight_end: 0.01, kl_anneal_iterations: 2000, smooth_weight: 0.005}
+  standing: {num_steps: 150, fall_head_height: 0.9, start_head_height: 1.3, random_sigma: 0.3}

@@ -29,6 +29,7 @@ train_imitator:
   seed: 0
   num_envs: 16
   num_threads: 0
+  torch_threads: 1
   substeps: 4
   init_mean_pose: true
   env:
@@ -54,3 +55,72 @@ train_imitator:
     save_every: 10
     keep_checkpoints: 2
     seed: 0
+
+# GRAB objects -> simulation assets, and pre-grasps (docs/objects.md). Paper scale: the same
+# rules; the split lists are the paper's plus the mini set's two extra primitives.
+extract_pregrasps:
+  pregrasp_offset_s: 0.1    # pre-grasp = this long before the first contact frame
+  hand_use_distance: 0.2    # m: a hand is used if a joint of it is this close at contact
+  contact_distance: 0.015   # m: contact by distance where a sequence has no labels
+  wrist_source: hand        # hand: GRAB's MANO hand translation; body: humanoid FK
+  keep_unlisted: false      # sequences of objects in neither list are skipped
+  train_objects: [torusmedium, flashlight, bowl, lightbulb, alarmclock, hammer, scissors,
+                  cylindermedium, stapler, phone, duck, airplane, knife, cup, wineglass,
+                  fryingpan, cylindersmall, waterbottle, banana, mouse, flute, headphones,
+                  stamp, toothbrush, watch, cubesmall]
+  test_objects: [apple, binoculars, camera, mug, toothpaste, spheremedium]
+  objects:
+    workers: 2
+    coacd_threshold: 0.05
+    max_hulls: 16
+    preprocess: auto        # CoACD manifold preprocessing: off for watertight meshes
+    preprocess_resolution: 50
+    coacd_resolution: 2000
+    mcts_iterations: 150
+    coacd_seed: 0
+    max_open_edges: 0.05
+    min_hull_volume: 1.0e-8
+    render_max_faces: 20000
+    density: 1000.0
+    friction: [1.0, 0.005, 0.0001]
+    condim: 4
+    bps_points: 512
+    bps_radius: 0.2
+    bps_seed: 0
+
+# PULSE-X latent motion prior, distilled from PHC-X by online DAgger (docs/prior.md). Mini
+# scale: about 2 minutes on 2 cores. Paper scale: params-paper.yaml.
+distill_prior:
+  seed: 0
+  num_envs: 16
+  num_threads: 0
+  torch_threads: 1          # tiny networks on a shared CPU: one intra-op thread is fastest
+  init_mean_pose: true
+  init_normalizer_from_teacher: true
+  model:
+    latent_dim: 48
+    encoder_hidden: [512, 256]
+    decoder_hidden: [512, 256]
+    prior_hidden: [512, 256]
+    activation: silu
+    residual_encoder: true
+  dagger:
+    iterations: 60
+    horizon: 32
+    epochs: 4
+    minibatches: 4
+    lr: 0.0005
+    max_grad_norm: 1.0
+    save_every: 10
+    keep_checkpoints: 2
+    seed: 0
+  loss:
+    kl_weight_start: 0.001
+    kl_weight_end: 0.01
+    kl_anneal_iterations: 20
+    smooth_weight: 0.005
+  standing:
+    num_steps: 150          # 5 s at 30 Hz
+    fall_head_height: 0.9   # m (standing head: ~1.5 m)
+    start_head_height: 1.3
+    random_sigma: 0.3

@@ -8,10 +8,11 @@ from pdc.config import from_dict, load_params
 from pdc.data.mini import MiniDataConfig
 from pdc.data.retarget import RetargetConfig
 from pdc.train.imitator import TrainImitatorConfig
+from pdc.train.prior import DistillPriorConfig
 
 REPO = Path(__file__).resolve().parents[1]
 SECTIONS = {"mini_data": MiniDataConfig, "retarget": RetargetConfig,
-            "train_imitator": TrainImitatorConfig}
+            "train_imitator": TrainImitatorConfig, "distill_prior": DistillPriorConfig}
 
 
 @pytest.mark.parametrize("name", ["params.yaml", "params-paper.yaml"])

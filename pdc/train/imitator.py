@@ -45,6 +45,8 @@ class TrainImitatorConfig:
     seed: int = 0
     num_envs: int = 16
     num_threads: int = 0  # simulation threads; 0 = every CPU of this process
+    torch_threads: int = 1  # intra-op threads for the networks (0: torch's default); more
+    # than one costs ~10x on a shared 2-core machine for these small MLPs
     substeps: int = 4  # physics steps (120 Hz) per policy step (30 Hz)
     init_mean_pose: bool = True  # start the policy at the library's mean pose, not the T-pose
     env: ImitationConfig = field(default_factory=ImitationConfig)
@@ -82,6 +84,8 @@ def deterministic(policy: MLPActorCritic):
 def train_imitator(cfg: TrainImitatorConfig, paths: ImitatorPaths) -> dict:
     """Train (or resume), evaluate, write the model folder and metrics; return the metrics."""
     torch.manual_seed(cfg.seed)
+    if cfg.torch_threads > 0:
+        torch.set_num_threads(cfg.torch_threads)
     library = MotionLibrary.load(paths.motions)
     env = make_env(cfg, library)
     policy = make_policy(cfg, env.obs_dim, env.act_dim)

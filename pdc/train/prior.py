@@ -1,0 +1,423 @@
+"""The ``distill_prior`` stage's work: PULSE-X distilled from the PHC-X imitator by online DAgger.
+
+The student (PULSE-X's encoder -> decoder, ``pdc.models.pulse``) drives the imitation env with
+latents sampled from its encoder; every visited state is labelled with the teacher's
+deterministic action; the student is trained on PULSE's eq. 3,
+
+    L = ||a_teacher - D(s_p, z)||^2 + beta KL(q(z | s_p, s_g) || p(z | s_p))
+        + alpha ||mu_q,t - mu_q,t-1||^2
+
+(z ~ q reparameterised, beta annealed linearly, alpha over consecutive steps of one episode).
+Resumable like the imitator: checkpoints in a persistent folder hold the student, Adam, every
+generator and the env's state, so a killed run continues from its last checkpoint (identical up
+to the simulator's solver warm start, which the env's state does not hold). Then it evaluates
+the student (encoder mean -> decoder) and the teacher with the imitation metrics, checks that the
+prior is a useful action space (``standing_comparison``) and writes the model folder and metrics.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import logging
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import torch
+from torch.utils.tensorboard import SummaryWriter
+from tqdm import tqdm
+
+from pdc.config import from_dict
+from pdc.data.motionlib import MotionLibrary
+from pdc.envs.latent import LatentActions, proprioception_of, split_imitation_obs
+from pdc.eval.imitation import evaluate_imitation
+from pdc.humanoid import skeleton as sk
+from pdc.io import write_json
+from pdc.models.pulse import Pulse, PulseConfig, kl_diag_gaussians, save_pulse
+from pdc.rl import checkpoint as ckpt
+from pdc.rl.dagger import (DaggerCollector, DaggerConfig, LabelledRollout, env_minibatches,
+                           linear_schedule)
+from pdc.rl.history import History
+from pdc.rl.normalizer import RunningNorm
+from pdc.train.imitator import (CheckpointMismatch, TrainImitatorConfig, load_imitator,
+                                make_env)
+from pdc.train.provenance import git_revision
+
+log = logging.getLogger(__name__)
+HEAD = sk.BODY_NAMES.index("Head")
+
+
+@dataclass(frozen=True)
+class DistillLossConfig:
+    kl_weight_start: float = 0.001  # beta at iteration 0 ...
+    kl_weight_end: float = 0.01  # ... linearly to this at kl_anneal_iterations, then held
+    kl_anneal_iterations: int = 20
+    smooth_weight: float = 0.005  # alpha, temporal smoothness of the posterior mean (0: off)
+
+
+@dataclass(frozen=True)
+class StandingConfig:
+    """The useful-action-space check: steps until the humanoid falls under random actions."""
+
+    num_steps: int = 150  # horizon, policy steps (30 Hz): 5 s
+    fall_head_height: float = 0.9  # m: fallen once the head is below this (standing: ~1.5 m)
+    start_head_height: float = 1.3  # m: starts are clips' first frames with the head above
+    random_sigma: float = 0.3  # std of the Gaussian random-action baseline N(0, sigma)
+
+
+@dataclass(frozen=True)
+class DistillPriorConfig:
+    """The ``distill_prior`` params section."""
+
+    seed: int = 0
+    num_envs: int = 16
+    num_threads: int = 0  # simulation threads; 0 = every CPU of this process
+    torch_threads: int = 0  # torch intra-op threads (0: torch's default); 1 on a shared CPU
+    init_mean_pose: bool = True  # decoder output bias = the library's mean-pose action
+    init_normalizer_from_teacher: bool = True  # start the input statistics at the teacher's
+    model: PulseConfig = field(default_factory=PulseConfig)
+    dagger: DaggerConfig = field(default_factory=DaggerConfig)
+    loss: DistillLossConfig = field(default_factory=DistillLossConfig)
+    standing: StandingConfig = field(default_factory=StandingConfig)
+
+
+@dataclass(frozen=True)
+class PriorPaths:
+    teacher: Path  # the PHC-X model folder
+    motions: Path
+    checkpoints: Path  # persistent: checkpoints, TensorBoard events, history.csv
+    model_dir: Path
+    metrics: Path
+    plots: Path  # training curve CSV (DVC plots)
+
+
+# -- the loss -----------------------------------------------------------------------------------
+def distill_loss(model: Pulse, proprio: torch.Tensor, goal: torch.Tensor, labels: torch.Tensor,
+                 first: torch.Tensor, noise: torch.Tensor, cfg: DistillLossConfig,
+                 kl_weight: float) -> tuple[torch.Tensor, dict[str, float]]:
+    """Total loss and its parts on a [T, B] block of consecutive steps: proprio [T, B, P],
+    goal [T, B, G], labels [T, B, A] (teacher actions), first [T, B] (episode starts), noise
+    [T, B, latent] ~ N(0, I). Action and KL terms are means over samples of sums over numbers."""
+    prior = model.prior_dist(proprio)
+    q = model.encode(proprio, goal, prior)
+    actions = model.decode(proprio, q.sample(noise))
+    action = (actions - labels).square().sum(-1).mean()
+    kl = kl_diag_gaussians(q, prior).mean()
+    pairs = (~first[1:]).float()  # step t-1 and t belong to one episode
+    diff = (q.mean[1:] - q.mean[:-1]).square().sum(-1)
+    smooth = (diff * pairs).sum() / pairs.sum().clamp(min=1.0)
+    total = action + kl_weight * kl + cfg.smooth_weight * smooth
+    parts = {"loss/action": action.item(), "loss/kl": kl.item(), "loss/smooth": smooth.item(),
+             "loss/total": total.item()}
+    parts["loss/action_mse"] = parts["loss/action"] / labels.shape[-1]
+    return total, parts
+
+
+# -- the DAgger loop ----------------------------------------------------------------------------
+class PriorTrainer:
+    """Student, optimiser, collector and counters; ``learn`` runs to ``cfg.dagger.iterations``
+    and resumes from the newest checkpoint in ``checkpoint_dir`` on construction."""
+
+    def __init__(self, cfg: DistillPriorConfig, env, teacher: torch.nn.Module, model: Pulse,
+                 checkpoint_dir: Path, config: dict):
+        self.cfg, self.env, self.teacher, self.model = cfg, env, teacher, model
+        self.checkpoint_dir = Path(checkpoint_dir)
+        self.config = config
+        self.optimizer = torch.optim.Adam(model.parameters(), lr=cfg.dagger.lr)
+        self.generator = torch.Generator().manual_seed(cfg.dagger.seed)
+        self.collector = DaggerCollector(env)
+        self.iteration = self.samples = 0
+        self.resumed_from = self.resume()
+
+    def student_act(self, obs: torch.Tensor) -> torch.Tensor:
+        """The rollout action: D(s_p, z), z ~ q(z | s_p, s_g) (sampled, for exploration)."""
+        proprio, goal = split_imitation_obs(obs)
+        q = self.model.encode(proprio, goal)
+        return self.model.decode(proprio, q.sample(torch.randn(q.mean.shape,
+                                                               generator=self.generator)))
+
+    def teacher_act(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.teacher.action_mean(obs)
+
+    def update(self, rollout: LabelledRollout, kl_weight: float) -> dict[str, float]:
+        d = self.cfg.dagger
+        proprio, goal = split_imitation_obs(rollout.obs)
+        self.model.update_normalizer(proprio, goal)
+        sums: dict[str, float] = {}
+        steps = 0
+        for _ in range(d.epochs):
+            for idx in env_minibatches(rollout.obs.shape[1], d.minibatches, self.generator):
+                noise = torch.randn((proprio.shape[0], len(idx), self.model.latent_dim),
+                                    generator=self.generator)
+                total, parts = distill_loss(self.model, proprio[:, idx], goal[:, idx],
+                                            rollout.labels[:, idx], rollout.first[:, idx],
+                                            noise, self.cfg.loss, kl_weight)
+                self.optimizer.zero_grad()
+                total.backward()
+                params = list(self.model.parameters())
+                norm = torch.nn.utils.clip_grad_norm_(
+                    params, d.max_grad_norm if d.max_grad_norm > 0 else math.inf)
+                self.optimizer.step()
+                parts["loss/grad_norm"] = float(norm)
+                for k, v in parts.items():
+                    sums[k] = sums.get(k, 0.0) + v
+                steps += 1
+        return {k: v / max(steps, 1) for k, v in sums.items()}
+
+    def learn(self, log_dir: Path | None, history_path: Path | None) -> dict:
+        d = self.cfg.dagger
+        writer = (SummaryWriter(str(log_dir), purge_step=self.iteration + 1 if self.iteration
+                                else None) if log_dir is not None else None)
+        history = History(history_path, self.iteration) if history_path is not None else None
+        row: dict = {"iteration": self.iteration, "samples": self.samples}
+        bar = tqdm(total=d.iterations, initial=self.iteration, desc="dagger", unit="it",
+                   disable=not d.progress)
+        try:
+            while self.iteration < d.iterations:
+                lc = self.cfg.loss
+                kl_weight = linear_schedule(lc.kl_weight_start, lc.kl_weight_end,
+                                            lc.kl_anneal_iterations, self.iteration)
+                t0 = time.perf_counter()
+                rollout, stats = self.collector.collect(d.horizon, self.student_act,
+                                                        self.teacher_act)
+                t1 = time.perf_counter()
+                losses = self.update(rollout, kl_weight)
+                t2 = time.perf_counter()
+                steps = d.horizon * self.env.num_envs
+                self.iteration += 1
+                self.samples += steps
+                row = {"iteration": self.iteration, "samples": self.samples, **stats, **losses,
+                       "loss/kl_weight": kl_weight, "perf/steps_per_s": steps / (t2 - t0),
+                       "perf/collect_s": t1 - t0, "perf/update_s": t2 - t1}
+                _log_row(writer, history, row, self.iteration)
+                bar.set_postfix(mse=f"{row['dagger/action_mse']:.3g}",
+                                len=f"{row['episode/length']:.3g}")
+                bar.update(1)
+                if self.iteration % d.save_every == 0 or self.iteration == d.iterations:
+                    self.save()
+        finally:
+            bar.close()
+            if writer is not None:
+                writer.close()
+        return row
+
+    # -- checkpoints ----------------------------------------------------------------------------
+    def state(self) -> dict:
+        env = self.env
+        return {"iteration": self.iteration, "samples": self.samples, "config": self.config,
+                "model": self.model.state_dict(), "optimizer": self.optimizer.state_dict(),
+                "generator": self.generator.get_state(),
+                "rng": {"torch": torch.get_rng_state(), "numpy": ckpt.numpy_global_state(),
+                        "env": ckpt.generator_state(env.rng)},
+                "env": env.state_dict(), "collector": self.collector.state_dict()}
+
+    def save(self) -> Path:
+        return ckpt.save_checkpoint(self.checkpoint_dir, self.iteration, self.state(),
+                                    self.cfg.dagger.keep_checkpoints)
+
+    def resume(self) -> Path | None:
+        path = ckpt.latest_checkpoint(self.checkpoint_dir)
+        if path is None:
+            return None
+        s = ckpt.load_checkpoint(path)
+        for key in ("pulse", "teacher_sha256"):
+            if s["config"].get(key) != self.config.get(key):
+                raise CheckpointMismatch(
+                    f"{self.checkpoint_dir}: its checkpoints were written with another "
+                    f"{'model' if key == 'pulse' else 'teacher'} ({key} differs); delete the "
+                    "folder to distill from scratch")
+        self.model.load_state_dict(s["model"])
+        self.optimizer.load_state_dict(s["optimizer"])
+        for group in self.optimizer.param_groups:  # a changed lr applies from here on
+            group["lr"] = self.cfg.dagger.lr
+        self.generator.set_state(s["generator"])
+        torch.set_rng_state(s["rng"]["torch"])
+        ckpt.set_numpy_global_state(s["rng"]["numpy"])
+        ckpt.set_generator_state(self.env.rng, s["rng"]["env"])
+        self.env.load_state_dict(s["env"])
+        self.collector.load_state_dict(s["collector"])
+        self.iteration, self.samples = int(s["iteration"]), int(s["samples"])
+        return path
+
+
+def _log_row(writer: SummaryWriter | None, history: History | None, row: dict, step: int):
+    if writer is not None:
+        for key, value in row.items():
+            if key != "iteration" and not (isinstance(value, float) and math.isnan(value)):
+                writer.add_scalar(key, value, step)
+        writer.flush()
+    if history is not None:
+        history.append(row)
+
+
+# -- the useful-action-space check --------------------------------------------------------------
+def standing_starts(lib: MotionLibrary, min_head_height: float) -> np.ndarray:
+    """Clips whose first frame stands (head above ``min_head_height`` m): the starts."""
+    heads = lib.frames["body_pos"][lib.clip_start, HEAD, 2]
+    clips = np.flatnonzero(heads >= min_head_height)
+    if clips.size == 0:
+        raise ValueError(f"no clip starts with the head above {min_head_height} m")
+    return clips
+
+
+def steps_until_fall(env, act: Callable[[torch.Tensor], torch.Tensor], clips: np.ndarray,
+                     num_steps: int, fall_head_height: float) -> np.ndarray:
+    """[N] policy steps until each env's head drops below ``fall_head_height`` (or its
+    simulation goes unstable), from the first frames of ``clips`` (in the reference state,
+    cycled over the envs); ``num_steps`` where it stays up. ``act(proprio [N, 868]) ->
+    actions [N, 153]`` (the imitation action convention) is called every step. Drives
+    ``env.sim`` directly (no reference, no termination) and leaves the env to be reset."""
+    n = env.num_envs
+    env.reset_to(np.arange(n), clips[np.arange(n) % len(clips)], np.zeros(n, dtype=np.int64))
+    fell = np.full(n, num_steps, dtype=np.int64)
+    up = np.ones(n, dtype=bool)
+    for t in range(num_steps):
+        with torch.no_grad():
+            actions = act(proprioception_of(env.sim.state()))
+        env.sim.set_targets(env.actions_to_targets(actions.double().numpy()))
+        unstable = env.sim.step()
+        down = up & ((env.sim.state().body_pos[:, HEAD, 2] < fall_head_height) | unstable)
+        fell[down] = t + 1
+        up &= ~down
+        if not up.any():
+            break
+    return fell
+
+
+def standing_comparison(env, latent: LatentActions, lib: MotionLibrary, cfg: StandingConfig,
+                        generator: torch.Generator) -> dict:
+    """Steps until falling under random latents from the prior, z ~ p(z | s_p) decoded (fresh
+    every step), against random PD targets: uniform actions in [-1, 1] and N(0, sigma) (the
+    T-pose plus noise), fresh every step; and, for reference, holding the library's mean pose
+    (PD targets held still, no randomness). Mean steps and the share still up at the end."""
+    a = latent.act_dim
+    mean_pose = torch.from_numpy(env.mean_pose_action()).float()
+
+    def prior(proprio):
+        sigma = latent.prior(proprio).log_sigma.exp()
+        noise = torch.randn(sigma.shape, generator=generator)
+        return latent.actions(proprio, sigma * noise)  # D(mu_p + sigma_p * eps)
+
+    policies = {
+        "prior": prior,
+        "random_uniform": lambda p: 2 * torch.rand((len(p), a), generator=generator) - 1,
+        "random_normal": lambda p: cfg.random_sigma * torch.randn((len(p), a),
+                                                                  generator=generator),
+        "hold_mean_pose": lambda p: mean_pose.expand(len(p), -1),  # a reference, not random
+    }
+    clips = standing_starts(lib, cfg.start_head_height)
+    out: dict = {"num_steps": cfg.num_steps, "fall_head_height": cfg.fall_head_height,
+                 "random_sigma": cfg.random_sigma, "episodes": env.num_envs}
+    for name, act in policies.items():
+        steps = steps_until_fall(env, act, clips, cfg.num_steps, cfg.fall_head_height)
+        out[name] = {"mean_steps": float(steps.mean()),
+                     "still_up_frac": float((steps >= cfg.num_steps).mean())}
+    out["prior_over_uniform"] = out["prior"]["mean_steps"] / out["random_uniform"]["mean_steps"]
+    return out
+
+
+# -- the stage ----------------------------------------------------------------------------------
+def init_normalizers(model: Pulse, teacher: torch.nn.Module) -> None:
+    """Start the student's input statistics at the teacher's (its obs = concat(s_p, s_g))."""
+    norm = getattr(teacher, "obs_norm", None)
+    if not isinstance(norm, RunningNorm):
+        return
+    p = model.proprio_dim
+    for dst, part in ((model.proprio_norm, slice(0, p)), (model.goal_norm, slice(p, None))):
+        dst.mean.copy_(norm.mean[part])
+        dst.var.copy_(norm.var[part])
+        dst.count.copy_(norm.count)
+
+
+def build_trainer(cfg: DistillPriorConfig, paths: PriorPaths
+                  ) -> tuple[PriorTrainer, MotionLibrary]:
+    """Load the teacher and motions, build the env (the teacher's task config, this section's
+    envs and seed) and the student; the trainer resumes from ``paths.checkpoints`` if it can."""
+    teacher, teacher_resolved = load_imitator(paths.teacher)
+    teacher.requires_grad_(False)
+    teacher_cfg = from_dict(TrainImitatorConfig, teacher_resolved["train_imitator"])
+    library = MotionLibrary.load(paths.motions)
+    env = make_env(dataclasses.replace(teacher_cfg, num_envs=cfg.num_envs, seed=cfg.seed,
+                                       num_threads=cfg.num_threads), library)
+    proprio, goal = split_imitation_obs(env.observe())
+    model = Pulse(proprio.shape[1], goal.shape[1], env.act_dim, cfg.model,
+                  generator=torch.Generator().manual_seed(cfg.seed))
+    if cfg.init_mean_pose:
+        model.set_action_bias(torch.from_numpy(env.mean_pose_action()).float())
+    if cfg.init_normalizer_from_teacher:
+        init_normalizers(model, teacher)
+    resolved = {"distill_prior": dataclasses.asdict(cfg), "obs_dim": env.obs_dim,
+                "teacher": str(paths.teacher), "teacher_revision": teacher_resolved["revision"],
+                "teacher_sha256": _sha256(paths.teacher / "policy.pt"),
+                "motions": str(paths.motions), "revision": git_revision(),
+                "pulse": {"config": dataclasses.asdict(cfg.model),
+                          "proprio_dim": model.proprio_dim, "goal_dim": model.goal_dim,
+                          "act_dim": model.act_dim,
+                          "action_scale": teacher_cfg.env.action_scale}}
+    paths.checkpoints.mkdir(parents=True, exist_ok=True)
+    return PriorTrainer(cfg, env, teacher, model, paths.checkpoints, resolved), library
+
+
+def distill_prior(cfg: DistillPriorConfig, paths: PriorPaths) -> dict:
+    """Distil (or resume), evaluate, write the model folder and metrics; return the metrics."""
+    torch.manual_seed(cfg.seed)
+    if cfg.torch_threads > 0:
+        torch.set_num_threads(cfg.torch_threads)
+    trainer, library = build_trainer(cfg, paths)
+    env, model, teacher, resolved = trainer.env, trainer.model, trainer.teacher, trainer.config
+    if trainer.resumed_from:
+        log.info("resumed from %s (iteration %d, %d samples)", trainer.resumed_from,
+                 trainer.iteration, trainer.samples)
+    start = time.perf_counter()
+    trainer.learn(paths.checkpoints / "tensorboard", paths.checkpoints / "history.csv")
+    train_seconds = time.perf_counter() - start
+
+    model.eval()
+    student = evaluate_imitation(env, lambda obs: model(*split_imitation_obs(obs)))
+    teacher_eval = evaluate_imitation(env, teacher.action_mean)
+    save_pulse(paths.model_dir, model, resolved)
+    latent = LatentActions.load(paths.model_dir)  # the saved artifact, as downstream tasks see it
+    standing = standing_comparison(env, latent, library, cfg.standing,
+                                   torch.Generator().manual_seed(cfg.seed))
+    s, t = student["summary"], teacher_eval["summary"]
+    metrics = {**s, "teacher": t, "success_gap": t["success_rate"] - s["success_rate"],
+               "mpjpe_gap_mm": s["mpjpe_mm"] - t["mpjpe_mm"], "standing": standing,
+               "iterations": trainer.iteration, "samples": trainer.samples,
+               "train_seconds_this_run": round(train_seconds, 1),
+               "unstable_resets": env.sim.num_unstable}
+    write_json(paths.metrics, metrics)
+    (paths.model_dir / "revision.txt").write_text(resolved["revision"] + "\n")
+    write_json(paths.model_dir / "eval_per_clip.json", student["per_clip"])
+    _write_readme(paths.model_dir, metrics)
+    history = paths.checkpoints / "history.csv"
+    if history.exists():
+        ckpt.atomic_write(paths.plots, lambda f: f.write(history.read_bytes()))
+    env.sim.close()
+    return metrics
+
+
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def _write_readme(folder: Path, m: dict) -> None:
+    st = m["standing"]
+    (folder / "README.md").write_text(
+        "# PULSE-X latent motion prior\n\n"
+        "- `pulse.pt`: `pdc.models.pulse.Pulse` state dict (encoder, prior, decoder, input "
+        "normalisers); `pdc.models.pulse.load_pulse(folder)` builds it.\n"
+        "- Downstream tasks: `pdc.envs.latent.LatentActions.load(folder).actions(proprio, "
+        "z_task)` = decoder(proprio, prior_mean(proprio) + z_task), PD targets by the imitation "
+        "env's convention (`ImitationEnv.actions_to_targets`).\n"
+        "- `config.json`: the resolved `distill_prior` config, the `pulse` block (model config, "
+        "sizes, action_scale), the teacher's folder, revision and sha256, git revision.\n"
+        "- `eval_per_clip.json`: the student's success and errors on every clip.\n"
+        f"- student success {m['success_rate']:.3f} (teacher {m['teacher']['success_rate']:.3f}), "
+        f"E_mpjpe {m['mpjpe_mm']:.1f} mm (teacher {m['teacher']['mpjpe_mm']:.1f}) after "
+        f"{m['samples']} samples; steps standing under prior latents "
+        f"{st['prior']['mean_steps']:.1f} vs uniform random actions "
+        f"{st['random_uniform']['mean_steps']:.1f} (of {st['num_steps']}).\n")

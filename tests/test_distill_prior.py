@@ -1,0 +1,216 @@
+"""The distill_prior stage: DAgger labels, learning, the standing check, resuming after a kill.
+
+The teacher is an untrained PHC-X policy (small MLP) whose output layer is scaled up so its
+actions depend on the observation: enough for the mechanics, not for imitation quality.
+"""
+
+import csv
+import dataclasses
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+import yaml
+
+from pdc.config import from_dict
+from pdc.data.motionlib import MotionLibrary
+from pdc.envs.latent import LatentActions, split_imitation_obs
+from pdc.rl.dagger import DaggerCollector
+from pdc.train.imitator import (CheckpointMismatch, TrainImitatorConfig, make_env, make_policy,
+                                save_model)
+from pdc.train.prior import (DistillPriorConfig, PriorPaths, build_trainer, distill_prior,
+                             standing_starts, steps_until_fall)
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(autouse=True, scope="module")
+def one_torch_thread():
+    """Tiny networks on a shared CPU: one intra-op thread is several times faster."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
+@pytest.fixture(scope="module")
+def teacher(mini_library, tmp_path_factory) -> Path:
+    folder = tmp_path_factory.mktemp("phc_x")
+    cfg = from_dict(TrainImitatorConfig, {"num_envs": 2, "num_threads": 1,
+                                          "model": {"actor_hidden": [64], "critic_hidden": [16]}})
+    env = make_env(cfg, MotionLibrary.load(mini_library))
+    policy = make_policy(cfg, env.obs_dim, env.act_dim)
+    policy.set_action_bias(torch.from_numpy(env.mean_pose_action()).float())
+    with torch.no_grad():
+        policy.actor[-1].weight.mul_(10.0)
+    resolved = {"train_imitator": dataclasses.asdict(cfg), "obs_dim": env.obs_dim,
+                "act_dim": env.act_dim, "motions": str(mini_library), "revision": "test"}
+    save_model(folder, policy, resolved, {"success_rate": 0.0, "mpjpe_mm": 0.0, "samples": 0})
+    env.sim.close()
+    return folder
+
+
+def _section(iterations: int, save_every: int, **over) -> dict:
+    section = {
+        "seed": 0, "num_envs": 8, "num_threads": 1, "torch_threads": 1,
+        "model": {"latent_dim": 8, "encoder_hidden": [64], "decoder_hidden": [64],
+                  "prior_hidden": [32]},
+        "dagger": {"iterations": iterations, "horizon": 16, "epochs": 2, "minibatches": 2,
+                   "save_every": save_every, "keep_checkpoints": 2, "progress": False},
+        "loss": {"kl_anneal_iterations": 4},
+        "standing": {"num_steps": 30},
+    }
+    section.update(over)
+    return section
+
+
+def _paths(root: Path, teacher: Path, motions: Path) -> PriorPaths:
+    return PriorPaths(teacher=teacher, motions=motions, checkpoints=root / "ckpt",
+                      model_dir=root / "model", metrics=root / "metrics.json",
+                      plots=root / "train.csv")
+
+
+def test_dagger_labels_are_the_teachers_actions(teacher, mini_library, tmp_path):
+    trainer, _ = build_trainer(from_dict(DistillPriorConfig, _section(1, 1, num_envs=4)),
+                               _paths(tmp_path, teacher, mini_library))
+    env, collector = trainer.env, DaggerCollector(trainer.env)
+    rollout, stats = collector.collect(6, trainer.student_act, trainer.teacher_act)
+    assert rollout.obs.shape == (6, 4, 2116) and rollout.labels.shape == (6, 4, 153)
+    with torch.no_grad():  # step by step, as collected: bit-equal
+        labels = torch.stack([trainer.teacher.action_mean(obs) for obs in rollout.obs])
+    assert torch.equal(rollout.labels, labels)
+    # the student acted (sampled latents: its actions differ from the teacher's labels)
+    np.testing.assert_allclose(env.targets, env.actions_to_targets(rollout.actions[-1].double()
+                                                                   .numpy()))
+    assert not torch.allclose(rollout.actions, rollout.labels)
+    assert rollout.first[0].all() and stats["dagger/action_mse"] > 0
+    env.sim.close()
+
+
+def test_distillation_reduces_the_reconstruction_loss(teacher, mini_library, tmp_path):
+    cfg = from_dict(DistillPriorConfig, _section(8, 100, init_mean_pose=False))
+    trainer, _ = build_trainer(cfg, _paths(tmp_path, teacher, mini_library))
+    # a fixed batch of the teacher's own states to measure on
+    batch, _ = DaggerCollector(trainer.env).collect(8, trainer.teacher_act, trainer.teacher_act)
+
+    def mse() -> float:
+        with torch.no_grad():
+            return float((trainer.model(*split_imitation_obs(batch.obs)) - batch.labels)
+                         .square().mean())
+
+    before = mse()
+    trainer.learn(None, None)
+    assert trainer.iteration == 8 and trainer.samples == 8 * 16 * 8
+    assert mse() < 0.3 * before
+    trainer.env.sim.close()
+
+
+def test_resume_continues_the_run_and_refuses_another_model(teacher, mini_library, tmp_path):
+    def run(root: Path, iterations: int, **over):
+        cfg = from_dict(DistillPriorConfig, _section(iterations, 2, **over))
+        trainer, _ = build_trainer(cfg, _paths(root, teacher, mini_library))
+        trainer.learn(None, root / "history.csv")
+        trainer.env.sim.close()
+        return trainer
+
+    straight = run(tmp_path / "a", 4)
+    run(tmp_path / "b", 2)
+    resumed = run(tmp_path / "b", 4)
+    assert resumed.resumed_from.name == "ckpt_000002.pt"
+    # equal up to the simulator's solver warm start, which the env's state_dict does not hold
+    # (a resumed simulation differs by ~1e-16 m): weights agree to float32 precision
+    for k, v in straight.model.state_dict().items():
+        torch.testing.assert_close(v, resumed.model.state_dict()[k], msg=k)
+    rows = [list(csv.DictReader((tmp_path / r / "history.csv").open())) for r in ("a", "b")]
+    assert [r["iteration"] for r in rows[1]] == ["1", "2", "3", "4"]
+    for a, b in zip(*rows):
+        for k in a:
+            if not k.startswith("perf/"):
+                assert float(a[k] or "nan") == pytest.approx(float(b[k] or "nan"), rel=1e-4,
+                                                              nan_ok=True), k
+    with pytest.raises(CheckpointMismatch, match="delete the folder"):
+        run(tmp_path / "b", 6, model={"latent_dim": 4})
+
+
+def test_steps_until_fall_definition(teacher, mini_library, tmp_path):
+    trainer, lib = build_trainer(from_dict(DistillPriorConfig, _section(1, 1, num_envs=3)),
+                                 _paths(tmp_path, teacher, mini_library))
+    env = trainer.env
+    clips = standing_starts(lib, 1.3)
+    assert len(clips) == lib.num_clips  # the mini clips all start standing
+    hold = torch.from_numpy(env.mean_pose_action()).float()
+    act = lambda p: hold.expand(len(p), -1)  # noqa: E731
+    # a threshold above the head counts a fall after the first step, one below the floor never
+    assert steps_until_fall(env, act, clips, 10, fall_head_height=10.0).tolist() == [1, 1, 1]
+    assert steps_until_fall(env, act, clips, 10, fall_head_height=-1.0).tolist() == [10] * 3
+    with pytest.raises(ValueError, match="no clip starts"):
+        standing_starts(lib, 10.0)
+    env.sim.close()
+
+
+def test_stage_writes_model_metrics_and_standing_figures(teacher, mini_library, tmp_path,
+                                                         monkeypatch):
+    monkeypatch.chdir(tmp_path)  # MuJoCo logs random actions' instabilities to ./MUJOCO_LOG.TXT
+    cfg = from_dict(DistillPriorConfig, _section(3, 2))
+    m = distill_prior(cfg, _paths(tmp_path, teacher, mini_library))
+    assert m["iterations"] == 3 and m["samples"] == 3 * 16 * 8
+    for key in ("success_rate", "mpjpe_mm", "g_mpjpe_mm", "vel_mm_per_frame"):
+        assert np.isfinite(m[key]) and np.isfinite(m["teacher"][key])
+    assert m["success_gap"] == m["teacher"]["success_rate"] - m["success_rate"]
+    st = m["standing"]
+    for name in ("prior", "random_uniform", "random_normal", "hold_mean_pose"):
+        assert 1 <= st[name]["mean_steps"] <= 30 and 0 <= st[name]["still_up_frac"] <= 1
+    assert json.loads((tmp_path / "metrics.json").read_text()) == json.loads(json.dumps(m))
+    model = tmp_path / "model"
+    for name in ("pulse.pt", "config.json", "revision.txt", "eval_per_clip.json", "README.md"):
+        assert (model / name).is_file(), name
+    latent = LatentActions.load(model)
+    assert (latent.latent_dim, latent.act_dim) == (8, 153)
+    resolved = json.loads((model / "config.json").read_text())
+    assert resolved["teacher"] == str(teacher) and len(resolved["teacher_sha256"]) == 64
+    rows = list(csv.DictReader((tmp_path / "train.csv").open()))
+    assert [int(r["iteration"]) for r in rows] == [1, 2, 3]
+    assert {"loss/action", "loss/kl", "loss/smooth", "loss/kl_weight", "episode/length",
+            "dagger/action_mse"} <= set(rows[0])
+    assert list((tmp_path / "ckpt" / "tensorboard").iterdir())
+
+
+def _run_stage(params: Path, root: Path, teacher: Path, motions: Path) -> subprocess.Popen:
+    cmd = [sys.executable, str(REPO / "stages" / "distill_prior.py"), "--params", str(params),
+           "--teacher", str(teacher), "--motions", str(motions),
+           "--checkpoints", str(root / "ckpt"), "--out", str(root / "model"),
+           "--metrics", str(root / "metrics.json"), "--plots", str(root / "train.csv")]
+    return subprocess.Popen(cmd, cwd=root, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            text=True, env={**os.environ, "PYTHONPATH": str(REPO)})
+
+
+def test_killed_distillation_resumes_from_its_last_checkpoint(teacher, mini_library, tmp_path):
+    iterations = 12
+    params = tmp_path / "params.yaml"
+    params.write_text(yaml.safe_dump({"distill_prior": _section(iterations, 1)}))
+    proc = _run_stage(params, tmp_path, teacher, mini_library)
+    ckpt = tmp_path / "ckpt"
+    deadline = time.time() + 120
+    while time.time() < deadline and not list(ckpt.glob("ckpt_000003.pt")):
+        time.sleep(0.05)
+        assert proc.poll() is None, proc.stdout.read()
+    proc.send_signal(signal.SIGKILL)  # a real kill, mid-training
+    proc.wait()
+    assert not (tmp_path / "metrics.json").exists()
+    done = max(int(p.stem.split("_")[1]) for p in ckpt.glob("ckpt_*.pt"))
+    assert 3 <= done < iterations
+    proc = _run_stage(params, tmp_path, teacher, mini_library)
+    out, _ = proc.communicate(timeout=300)
+    assert proc.returncode == 0, out
+    assert f"resumed from {ckpt / f'ckpt_{done:06d}.pt'}" in out
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    assert metrics["iterations"] == iterations and metrics["samples"] == iterations * 16 * 8
+    history = [int(r["iteration"]) for r in csv.DictReader((ckpt / "history.csv").open())]
+    assert history == list(range(1, iterations + 1))  # no iteration lost or repeated

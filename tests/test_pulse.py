@@ -1,0 +1,162 @@
+"""PULSE-X model pieces: shapes, the KL term by hand, the frozen latent action interface."""
+
+import math
+
+import numpy as np
+import pytest
+import torch
+from torch import nn
+
+from pdc.envs.latent import (IMITATION_GOAL_DIM, PROPRIO_DIM, LatentActions,
+                             split_imitation_obs)
+from pdc.envs.observations import imitation_goal, proprioception
+from pdc.models.pulse import (Gaussian, Pulse, PulseConfig, kl_diag_gaussians, load_pulse,
+                              save_pulse)
+from pdc.rl.dagger import env_minibatches, linear_schedule
+from pdc.train.prior import DistillLossConfig, distill_loss
+
+CFG = PulseConfig(latent_dim=8, encoder_hidden=(32,), decoder_hidden=(32, 16),
+                  prior_hidden=(16,))
+
+
+def _model(cfg=CFG, seed=0) -> Pulse:
+    return Pulse(PROPRIO_DIM, IMITATION_GOAL_DIM, 153, cfg, torch.Generator().manual_seed(seed))
+
+
+def test_observation_sizes_match_the_observation_functions():
+    rng = np.random.default_rng(0)
+    n, b = 2, 52
+    quat = rng.normal(size=(n, b, 4))
+    quat /= np.linalg.norm(quat, axis=-1, keepdims=True)
+    vec = lambda: rng.normal(size=(n, b, 3))  # noqa: E731
+    prop = proprioception(vec(), quat, vec(), vec(), rng.normal(size=(n, 30, 3)))
+    goal = imitation_goal(vec(), quat, vec(), vec(), vec(), quat, vec(), vec())
+    assert prop.shape == (n, PROPRIO_DIM) and PROPRIO_DIM == 868
+    assert goal.shape == (n, IMITATION_GOAL_DIM) and IMITATION_GOAL_DIM == 1248
+    obs = torch.from_numpy(np.concatenate([prop, goal], axis=1))
+    p, g = split_imitation_obs(obs)
+    assert torch.equal(p, torch.from_numpy(prop)) and torch.equal(g, torch.from_numpy(goal))
+    with pytest.raises(ValueError, match="expected 868"):
+        split_imitation_obs(obs[:, :-1])
+
+
+def test_model_shapes_any_batch():
+    m = _model().requires_grad_(False)
+    for batch in [(5,), (3, 4)]:
+        prop, goal = torch.randn(*batch, PROPRIO_DIM), torch.randn(*batch, IMITATION_GOAL_DIM)
+        q, p = m.encode(prop, goal), m.prior_dist(prop)
+        for g in (q, p):
+            assert g.mean.shape == g.log_sigma.shape == (*batch, 8)
+        assert m.decode(prop, q.mean).shape == (*batch, 153)
+        assert m(prop, goal).shape == (*batch, 153)
+    # log-sigma is clamped, the untrained posterior and prior start near N(0, 1)
+    assert float(q.log_sigma.abs().max()) < 0.5
+    big = Pulse(PROPRIO_DIM, IMITATION_GOAL_DIM, 153, CFG).requires_grad_(False)
+    with torch.no_grad():
+        big.prior[-1].bias.fill_(100.0)
+    assert float(big.prior_dist(prop).log_sigma.max()) == CFG.log_sigma_max
+
+
+def test_residual_encoder_adds_the_prior_mean():
+    m = _model()
+    prop, goal = torch.randn(4, PROPRIO_DIM), torch.randn(4, IMITATION_GOAL_DIM)
+    x = torch.cat([m.proprio_norm(prop), m.goal_norm(goal)], dim=-1)
+    enc_mean = m.encoder(x)[..., :8]
+    torch.testing.assert_close(m.encode(prop, goal).mean, m.prior_dist(prop).mean + enc_mean)
+    plain = _model(PulseConfig(**{**CFG.__dict__, "residual_encoder": False}))
+    torch.testing.assert_close(plain.encode(prop, goal).mean, plain.encoder(
+        torch.cat([plain.proprio_norm(prop), plain.goal_norm(goal)], -1))[..., :8])
+
+
+def test_kl_of_two_diagonal_gaussians_by_hand():
+    # dim 0: q = N(1, 1), p = N(0, 2^2): log 2 + (1 + 1) / 8 - 1/2;  dim 1: q = p -> 0
+    q = Gaussian(torch.tensor([1.0, 0.3]), torch.tensor([0.0, math.log(0.5)]))
+    p = Gaussian(torch.tensor([0.0, 0.3]), torch.tensor([math.log(2.0), math.log(0.5)]))
+    assert float(kl_diag_gaussians(q, p)) == pytest.approx(math.log(2) + 0.25 - 0.5, abs=1e-6)
+    assert float(kl_diag_gaussians(q, q)) == pytest.approx(0.0, abs=1e-7)
+    g = torch.Generator().manual_seed(0)
+    q = Gaussian(torch.randn(3, 5, generator=g), torch.randn(3, 5, generator=g))
+    p = Gaussian(torch.randn(3, 5, generator=g), torch.randn(3, 5, generator=g))
+    ref = torch.distributions.kl_divergence(
+        torch.distributions.Normal(q.mean, q.log_sigma.exp()),
+        torch.distributions.Normal(p.mean, p.log_sigma.exp())).sum(-1)
+    torch.testing.assert_close(kl_diag_gaussians(q, p), ref)
+
+
+def test_distill_loss_terms():
+    m = _model()
+    t, b = 4, 3
+    prop, goal = torch.randn(t, b, PROPRIO_DIM), torch.randn(t, b, IMITATION_GOAL_DIM)
+    labels, noise = torch.randn(t, b, 153), torch.zeros(t, b, 8)
+    first = torch.zeros(t, b, dtype=torch.bool)
+    cfg = DistillLossConfig(smooth_weight=0.5)
+    total, parts = distill_loss(m, prop, goal, labels, first, noise, cfg, kl_weight=0.1)
+    with torch.no_grad():
+        q, p = m.encode(prop, goal), m.prior_dist(prop)
+        action = (m.decode(prop, q.mean) - labels).square().sum(-1).mean()
+        kl = kl_diag_gaussians(q, p).mean()
+        smooth = (q.mean[1:] - q.mean[:-1]).square().sum(-1).mean()
+    assert parts["loss/action"] == pytest.approx(float(action), rel=1e-5)
+    assert parts["loss/action_mse"] == pytest.approx(float(action) / 153, rel=1e-5)
+    assert parts["loss/kl"] == pytest.approx(float(kl), rel=1e-5)
+    assert parts["loss/smooth"] == pytest.approx(float(smooth), rel=1e-5)
+    assert total.item() == pytest.approx(float(action + 0.1 * kl + 0.5 * smooth), rel=1e-5)
+    # smoothness never pairs steps across an episode start
+    _, parts = distill_loss(m, prop, goal, labels, torch.ones(t, b, dtype=torch.bool), noise,
+                            cfg, 0.1)
+    assert parts["loss/smooth"] == 0.0
+
+
+def test_latent_actions_are_frozen_and_residual_to_the_prior_mean():
+    m = _model()
+    with torch.no_grad():  # make the prior mean matter
+        m.prior[-1].bias.uniform_(-1, 1, generator=torch.Generator().manual_seed(1))
+    before = {k: v.clone() for k, v in m.state_dict().items()}
+    latent = LatentActions(m, action_scale=1.0)
+    assert not isinstance(latent, nn.Module)  # never part of a task policy's parameters
+    assert (latent.latent_dim, latent.act_dim, latent.proprio_dim) == (8, 153, 868)
+    prop = torch.randn(6, PROPRIO_DIM)
+    task = nn.Linear(PROPRIO_DIM, 8)
+    z_task = task(prop)
+    actions = latent.actions(prop, z_task)
+    with torch.no_grad():
+        expected = m.decode(prop, m.prior_dist(prop).mean + z_task)
+    torch.testing.assert_close(actions, expected)
+    assert not actions.requires_grad
+    # a task loss trains the task policy only, even with the frozen weights in the optimiser
+    opt = torch.optim.Adam([*task.parameters(), *m.parameters()], lr=0.1)
+    loss = z_task.square().sum() + (actions * z_task.sum()).sum()
+    loss.backward()
+    opt.step()
+    assert task.weight.grad is not None
+    assert all(p.grad is None and not p.requires_grad for p in m.parameters())
+    for k, v in m.state_dict().items():
+        assert torch.equal(v, before[k]), k
+    assert not m.training
+    with pytest.raises(ValueError, match="latent 8"):
+        latent.actions(prop, torch.zeros(6, 48))
+
+
+def test_model_folder_round_trip(tmp_path):
+    m = _model(seed=3)
+    m.update_normalizer(torch.randn(10, PROPRIO_DIM), torch.randn(10, IMITATION_GOAL_DIM))
+    save_pulse(tmp_path, m, {"revision": "abc", "pulse": {"action_scale": 0.5}})
+    loaded, resolved = load_pulse(tmp_path)
+    assert resolved["revision"] == "abc" and resolved["pulse"]["proprio_dim"] == 868
+    for k, v in m.state_dict().items():
+        assert torch.equal(v, loaded.state_dict()[k]), k
+    latent = LatentActions.load(tmp_path)
+    assert latent.action_scale == 0.5
+    prop, z = torch.randn(2, PROPRIO_DIM), torch.randn(2, 8)
+    torch.testing.assert_close(latent.actions(prop, z), LatentActions(m).actions(prop, z))
+    with pytest.raises(FileNotFoundError, match="distill_prior"):
+        load_pulse(tmp_path / "missing")
+
+
+def test_schedule_and_minibatches():
+    assert linear_schedule(0.001, 0.01, 10, 0) == 0.001
+    assert linear_schedule(0.001, 0.01, 10, 5) == pytest.approx(0.0055)
+    assert linear_schedule(0.001, 0.01, 10, 50) == 0.01
+    assert linear_schedule(0.001, 0.01, 0, 0) == 0.01
+    groups = env_minibatches(10, 3, torch.Generator().manual_seed(0))
+    assert len(groups) == 3 and sorted(torch.cat(groups).tolist()) == list(range(10))
