@@ -6,6 +6,7 @@ stages:
     deps:
       - stages/mini_data.py
       - pdc/data/mini
+      - pdc/data/grab_ids.py
       - pdc/data/npz.py
       - pdc/data/rotations.py
       - pdc/humanoid
@@ -42,6 +43,39 @@ stages:
       - data/processed/motions/motions.npz
     metrics:
       - data/processed/motions/stats.json:
+          cache: false
+
+  extract_pregrasps:
+    cmd: >-
+      python stages/extract_pregrasps.py --grab ${data.grab}
+      --objects-out data/processed/objects --pregrasps-out data/processed/pregrasps
+      --cache data/cache/coacd
+    deps:
+      - stages/extract_pregrasps.py
+      - pdc/assets
+      - pdc/data/pregrasp.py
+      - pdc/data/pregrasp_build.py
+      - pdc/data/grab.py
+      - pdc/data/grab_ids.py
+      - pdc/data/safe_npz.py
+      - pdc/data/npz.py
+      - pdc/data/rotations.py
+      - pdc/data/retarget.py
+      - pdc/data/amass.py
+      - pdc/humanoid
+      - pdc/config.py
+      - pdc/io.py
+      - ${data.grab}
+    params:
+      - extract_pregrasps
+      - data
+    outs:
+      - data/processed/objects
+      - data/processed/pregrasps/pregrasps.npz
+      - data/cache/coacd:
+          persist: true   # CoACD results by mesh hash; survives reruns
+    metrics:
+      - data/processed/pregrasps/stats.json:
           cache: false
 
   train_imitator:

@@ -81,3 +81,64 @@ distill_prior:
   dagger: {iterations: 10000, horizon: 32, epochs: 5, minibatches: 4, lr: 0.0005, max_grad_norm: 1.0, save_every: 250, keep_checkpoints: 5, seed: 0}
   loss: {kl_weight_start: 0.001, kl_weight_end: 0.01, kl_anneal_iterations: 2000, smooth_weight: 0.005}
   standing: {num_steps: 150, fall_head_height: 0.9, start_head_height: 1.3, random_sigma: 0.3}
+extract_pregrasps:
+  pregrasp_offset_s: 0.1
+  hand_use_distance: 0.2
+  contact_distance: 0.015
+  wrist_source: hand
+  keep_unlisted: false
+  train_objects:
+  - torusmedium
+  - flashlight
+  - bowl
+  - lightbulb
+  - alarmclock
+  - hammer
+  - scissors
+  - cylindermedium
+  - stapler
+  - phone
+  - duck
+  - airplane
+  - knife
+  - cup
+  - wineglass
+  - fryingpan
+  - cylindersmall
+  - waterbottle
+  - banana
+  - mouse
+  - flute
+  - headphones
+  - stamp
+  - toothbrush
+  - watch
+  - cubesmall
+  test_objects:
+  - apple
+  - binoculars
+  - camera
+  - mug
+  - toothpaste
+  - spheremedium
+  objects:
+    workers: 2
+    coacd_threshold: 0.05
+    max_hulls: 16
+    preprocess: auto
+    preprocess_resolution: 50
+    coacd_resolution: 2000
+    mcts_iterations: 150
+    coacd_seed: 0
+    max_open_edges: 0.05
+    min_hull_volume: 1.0e-08
+    render_max_faces: 20000
+    density: 1000.0
+    friction:
+    - 1.0
+    - 0.005
+    - 0.0001
+    condim: 4
+    bps_points: 512
+    bps_radius: 0.2
+    bps_seed: 0

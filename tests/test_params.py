@@ -6,13 +6,15 @@ import pytest
 
 from pdc.config import from_dict, load_params
 from pdc.data.mini import MiniDataConfig
+from pdc.data.pregrasp_build import ExtractPregraspsConfig
 from pdc.data.retarget import RetargetConfig
 from pdc.train.imitator import TrainImitatorConfig
 from pdc.train.prior import DistillPriorConfig
 
 REPO = Path(__file__).resolve().parents[1]
 SECTIONS = {"mini_data": MiniDataConfig, "retarget": RetargetConfig,
-            "train_imitator": TrainImitatorConfig, "distill_prior": DistillPriorConfig}
+            "train_imitator": TrainImitatorConfig, "distill_prior": DistillPriorConfig,
+            "extract_pregrasps": ExtractPregraspsConfig}
 
 
 @pytest.mark.parametrize("name", ["params.yaml", "params-paper.yaml"])
