@@ -51,6 +51,7 @@ def plot(rows: list[dict], out: Path, title: str) -> None:
     ax.plot(samples, [100 * r["success_rate"] for r in rows], "o-", color="tab:green")
     ax.set_xlabel("samples")
     ax.set_ylabel("success rate (%)", color="tab:green")
+    ax.set_ylim(-2, 102)
     ax2 = ax.twinx()
     ax2.plot(samples, [r["mpjpe_mm"] for r in rows], "s-", color="tab:blue", label="E_mpjpe")
     ax2.plot(samples, [r["g_mpjpe_mm"] for r in rows], "^--", color="tab:purple",
