@@ -62,6 +62,11 @@ def test_training_beats_the_untrained_policy(mini_library, tmp_path):
     other = _section(iterations=42, save_every=20, model={"actor_hidden": [32]})
     with pytest.raises(CheckpointMismatch, match="delete the folder"):
         train_imitator(from_dict(TrainImitatorConfig, other), _paths(tmp_path, mini_library))
+    # so can another sigma: it would silently continue the old run otherwise
+    other = _section(iterations=42, save_every=20)
+    other["ppo"] = {**other["ppo"], "action_sigma": 0.2}
+    with pytest.raises(CheckpointMismatch, match="ppo.action_sigma"):
+        train_imitator(from_dict(TrainImitatorConfig, other), _paths(tmp_path, mini_library))
 
 
 def _run_stage(params: Path, root: Path, motions: Path) -> subprocess.Popen:
