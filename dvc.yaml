@@ -78,6 +78,22 @@ stages:
       - data/processed/pregrasps/stats.json:
           cache: false
 
+  synth_kitchens:
+    cmd: >-
+      python stages/synth_kitchens.py --out data/processed/kitchens
+      --metrics metrics/synth_kitchens.json
+    deps:
+      - stages/synth_kitchens.py
+      - pdc/scenes
+      - pdc/config.py
+    params:
+      - synth_kitchens
+    outs:
+      - data/processed/kitchens
+    metrics:
+      - metrics/synth_kitchens.json:
+          cache: false
+
   train_imitator:
     cmd: >-
       python stages/train_imitator.py --motions data/processed/motions/motions.npz

@@ -142,3 +142,32 @@ extract_pregrasps:
     bps_points: 512
     bps_radius: 0.2
     bps_seed: 0
+synth_kitchens:
+  layouts: [kitchen_single_wall, kitchen_galley, kitchen_l_shaped, kitchen_u_shaped,
+    kitchen_peninsula, kitchen_island]
+  scenes_per_layout: 80
+  test_fraction: 0.1333
+  seed: 0
+  split_seed: 0
+  max_attempts: 3
+  workers: 2
+  num_spawns: 20
+  num_placements: 64
+  humanoid_radius: 0.35
+  humanoid_height: 1.8
+  humanoid_arm_span: 0.9
+  object_radius: 0.08
+  object_height: 0.3
+  reach: 0.45
+  door_damping: 0.5
+  door_friction: 0.05
+  drawer_damping: 5.0
+  drawer_friction: 0.5
+  density: 500.0
+  export_usd: true
+  tabletop:
+    table_size: [0.8, 1.2, 0.75]
+    table_pos: [0.7, 0.0]
+    placement_margin: 0.1
+    spawn_distance: [0.25, 0.45]
+    spawn_half_width: 0.3

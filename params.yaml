@@ -124,3 +124,33 @@ distill_prior:
     fall_head_height: 0.9   # m (standing head: ~1.5 m)
     start_head_height: 1.3
     random_sigma: 0.3
+
+synth_kitchens:
+  layouts: [kitchen_single_wall, kitchen_galley, kitchen_l_shaped, kitchen_u_shaped,
+            kitchen_peninsula, kitchen_island]
+  scenes_per_layout: 1      # paper: 80 (6 x 80 = 480 scenes)
+  test_fraction: 0.17       # mini: 1 of 6 scenes held out
+  seed: 0
+  split_seed: 0
+  max_attempts: 3
+  workers: 2
+  num_spawns: 20
+  num_placements: 64
+  humanoid_radius: 0.35     # m
+  humanoid_height: 1.8      # m
+  humanoid_arm_span: 0.9    # m, T-pose arms kept clear (yaw turned to fit)
+  object_radius: 0.08       # m, footprint of the largest object
+  object_height: 0.3        # m
+  reach: 0.45               # m from the counter's front edge
+  door_damping: 0.5
+  door_friction: 0.05
+  drawer_damping: 5.0
+  drawer_friction: 0.5
+  density: 500.0
+  export_usd: true
+  tabletop:
+    table_size: [0.8, 1.2, 0.75]
+    table_pos: [0.7, 0.0]
+    placement_margin: 0.1
+    spawn_distance: [0.25, 0.45]
+    spawn_half_width: 0.3

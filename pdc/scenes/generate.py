@@ -1,0 +1,87 @@
+"""scene_synthesizer side: make a kitchen of one layout from a seed, colour it, label its
+countertop support surfaces and export URDF (for MuJoCo) and USD."""
+
+from __future__ import annotations
+
+import colorsys
+import logging
+from pathlib import Path
+
+import numpy as np
+
+log = logging.getLogger(__name__)
+
+APPLIANCES = ("refrigerator", "range", "dishwasher", "oven", "microwave", "hood")
+
+
+def _rgba(rng: np.random.Generator, h: float, s: tuple, v: tuple) -> np.ndarray:
+    r, g, b = colorsys.hsv_to_rgb(h % 1.0, rng.uniform(*s), rng.uniform(*v))
+    return np.array([r, g, b, 1.0])
+
+
+def palette(rng: np.random.Generator) -> dict[str, np.ndarray]:
+    """Per-scene colours: cabinets, countertops, handles, appliances, floor (RGBA in [0, 1])."""
+    return {"cabinet": _rgba(rng, rng.uniform(), (0.05, 0.6), (0.35, 0.95)),
+            "countertop": _rgba(rng, rng.uniform(), (0.0, 0.3), (0.2, 0.95)),
+            "handle": _rgba(rng, rng.uniform(), (0.0, 0.2), (0.5, 0.9)),
+            "appliance": _rgba(rng, rng.uniform(), (0.0, 0.1), (0.6, 0.95)),
+            "floor": _rgba(rng, rng.uniform(0.05, 0.15), (0.1, 0.5), (0.3, 0.8))}
+
+
+def _part_colour(name: str, pal: dict) -> np.ndarray:
+    if "handle" in name:
+        return pal["handle"]
+    if "countertop" in name:
+        return pal["countertop"]
+    if any(a in name for a in APPLIANCES):
+        return pal["appliance"]
+    return pal["cabinet"]
+
+
+def make_kitchen(layout: str, seed: int):
+    """The scene_synthesizer ``Scene`` of ``layout`` (a function of
+    ``scene_synthesizer.procedural_scenes``) for ``seed``, coloured from the same seed; returns
+    (scene, palette)."""
+    from scene_synthesizer import procedural_scenes as ps
+    scene = getattr(ps, layout)(seed=seed)
+    pal = palette(np.random.default_rng([seed, 7]))
+    for node in scene.scene.graph.nodes_geometry:
+        _, gname = scene.scene.graph[node]
+        geom = scene.scene.geometry[gname]
+        rgba = np.round(_part_colour(node, pal) * 255).astype(np.uint8)
+        try:
+            geom.visual.face_colors = rgba
+        except Exception:  # a textured part: leave it as it is
+            pass
+    return scene, pal
+
+
+def countertop_supports(scene, min_area: float = 0.02) -> list[dict]:
+    """Countertop support surfaces (scene_synthesizer's support labelling) in the world frame:
+    dicts with ``node``, ``z`` (height) and ``polygon_w`` ([N, 2] exterior ring, world xy)."""
+    scene.label_support("support", min_area=min_area)
+    out = []
+    for s in scene.metadata["support_polygons"]["support"]:
+        if "countertop" not in s.node_name:
+            continue
+        T = scene.get_transform(s.node_name) @ s.transform
+        if abs(T[2, 2]) < 0.99:
+            continue   # not horizontal
+        ring = np.asarray(s.polygon.exterior.coords)
+        p = np.c_[ring, np.zeros(len(ring)), np.ones(len(ring))] @ T.T
+        out.append({"node": s.node_name, "z": float(p[:, 2].mean()),
+                    "polygon_w": p[:, :2].tolist(),
+                    "holes_w": [(np.c_[np.asarray(h.coords), np.zeros(len(h.coords)),
+                                       np.ones(len(h.coords))] @ T.T)[:, :2].tolist()
+                                for h in s.polygon.interiors]})
+    return out
+
+
+def export(scene, folder: Path, usd: bool = True) -> dict[str, Path]:
+    """URDF (meshes beside it) under ``folder/urdf`` and, with ``usd``, ``folder/usd``."""
+    paths = {"urdf": folder / "urdf" / "scene.urdf"}
+    scene.export(str(paths["urdf"]))
+    if usd:
+        paths["usd"] = folder / "usd" / "scene.usda"
+        scene.export(str(paths["usd"]))
+    return paths
