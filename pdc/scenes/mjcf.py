@@ -107,6 +107,28 @@ def _add_visual_imported(spec, body, name: str, g: UrdfGeom, T_b: np.ndarray, gr
     _add_mesh_geom(spec, body, name, m, g.rgba, group, assets)
 
 
+def base_scene_spec(name: str, floor_rgba=(0.6, 0.55, 0.5, 1.0),
+                    timestep: float = 1.0 / 120.0) -> mujoco.MjSpec:
+    """An empty scene every task builds on: 120 Hz implicitfast physics, a floor (group
+    ``FLOOR_GROUP``), a shadowless sun and headlight (shadows cost ~20x on CPU renderers)."""
+    spec = mujoco.MjSpec()
+    spec.modelname = name
+    spec.compiler.degree = False
+    spec.option.timestep = timestep
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    spec.visual.quality.shadowsize = 0
+    spec.visual.global_.offwidth = 640
+    spec.visual.global_.offheight = 480
+    spec.visual.headlight.ambient = [0.35, 0.35, 0.35]
+    spec.visual.headlight.diffuse = [0.4, 0.4, 0.4]
+    spec.worldbody.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[30, 30, 0.1],
+                            rgba=list(floor_rgba), group=FLOOR_GROUP)
+    spec.worldbody.add_light(name="sun", pos=[0, 0, 5], dir=[0.2, 0.3, -1],
+                             type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL, castshadow=False,
+                             diffuse=[0.6, 0.6, 0.6])
+    return spec
+
+
 def build_scene_spec(model: UrdfModel, assets: Path, *, merge: bool = True,
                      joints: Joints | None = None, floor_rgba=(0.6, 0.55, 0.5, 1.0),
                      timestep: float = 1.0 / 120.0) -> tuple[mujoco.MjSpec, dict]:
@@ -114,22 +136,9 @@ def build_scene_spec(model: UrdfModel, assets: Path, *, merge: bool = True,
     there) and ``parts``: moving part name -> {joint, kind, parent, handles, axis_w, range}."""
     joints = joints or Joints()
     assets.mkdir(parents=True, exist_ok=True)
-    spec = mujoco.MjSpec()
-    spec.modelname = "kitchen"
+    spec = base_scene_spec("kitchen", floor_rgba, timestep)
     spec.meshdir = str(assets.resolve())
-    spec.compiler.degree = False
-    spec.option.timestep = timestep
-    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
-    spec.visual.quality.shadowsize = 0
-    spec.visual.global_.offwidth = 640
-    spec.visual.global_.offheight = 480
     wb = spec.worldbody
-    wb.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[30, 30, 0.1],
-                rgba=list(floor_rgba), group=FLOOR_GROUP)
-    wb.add_light(name="sun", pos=[0, 0, 5], dir=[0.2, 0.3, -1], type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL,
-                 castshadow=False, diffuse=[0.6, 0.6, 0.6])
-    spec.visual.headlight.ambient = [0.35, 0.35, 0.35]
-    spec.visual.headlight.diffuse = [0.4, 0.4, 0.4]
 
     static_visual = defaultdict(list)      # rgba -> meshes in the world frame
     parts = {}

@@ -10,25 +10,14 @@ import mujoco
 import numpy as np
 
 from pdc.scenes.config import SynthKitchensConfig, TabletopConfig
-from pdc.scenes.mjcf import COLLISION_GROUP, VISUAL_GROUP
+from pdc.scenes.mjcf import COLLISION_GROUP, VISUAL_GROUP, base_scene_spec
 
 
 def tabletop_spec(cfg: TabletopConfig) -> mujoco.MjSpec:
     depth, width, height = cfg.table_size
     cx, cy = cfg.table_pos
-    spec = mujoco.MjSpec()
-    spec.modelname = "tabletop"
-    spec.compiler.degree = False
-    spec.option.timestep = 1.0 / 120.0
-    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
-    spec.visual.quality.shadowsize = 0
-    spec.visual.global_.offwidth = 640
-    spec.visual.global_.offheight = 480
+    spec = base_scene_spec("tabletop")
     wb = spec.worldbody
-    wb.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[30, 30, 0.1],
-                rgba=[0.6, 0.55, 0.5, 1])
-    wb.add_light(name="sun", pos=[0, 0, 5], dir=[0.2, 0.3, -1],
-                 type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL, castshadow=False)
     table = wb.add_body(name="table", pos=[cx, cy, 0])
     top_t = 0.03
     boxes = {"top": ([0, 0, height - top_t / 2], [depth / 2, width / 2, top_t / 2])}
