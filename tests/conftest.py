@@ -31,3 +31,32 @@ def mini_library(tmp_path_factory) -> Path:
     build_motion_library(root / "raw" / "amass", root / "raw" / "grab", root / "motions",
                          RetargetConfig(), progress=False)
     return root / "motions" / "motions.npz"
+
+
+def start_stage(script: str, cwd: Path, **flags) -> "subprocess.Popen":
+    """Run ``stages/<script>`` in a subprocess with ``--flag value`` arguments (underscores in
+    names become dashes); output captured as text."""
+    import os
+    import subprocess
+    import sys
+
+    cmd = [sys.executable, str(REPO / "stages" / script)]
+    for name, value in flags.items():
+        cmd += [f"--{name.replace('_', '-')}", str(value)]
+    return subprocess.Popen(cmd, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            text=True, env={**os.environ, "PYTHONPATH": str(REPO)})
+
+
+def kill_after_checkpoint(proc, folder: Path, iteration: int = 3, timeout: float = 120) -> int:
+    """SIGKILL ``proc`` once checkpoint ``iteration`` exists in ``folder`` (a real kill,
+    mid-training); return the newest checkpoint's iteration left behind."""
+    import signal
+    import time
+
+    deadline = time.time() + timeout
+    while time.time() < deadline and not (folder / f"ckpt_{iteration:06d}.pt").exists():
+        time.sleep(0.05)
+        assert proc.poll() is None, proc.stdout.read()
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    return max(int(p.stem.split("_")[1]) for p in folder.glob("ckpt_*.pt"))

@@ -7,11 +7,6 @@ actions depend on the observation: enough for the mechanics, not for imitation q
 import csv
 import dataclasses
 import json
-import os
-import signal
-import subprocess
-import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -19,6 +14,7 @@ import pytest
 import torch
 import yaml
 
+from conftest import kill_after_checkpoint, start_stage
 from pdc.config import from_dict
 from pdc.data.motionlib import MotionLibrary
 from pdc.envs.latent import LatentActions, split_imitation_obs
@@ -28,7 +24,6 @@ from pdc.train.imitator import (CheckpointMismatch, TrainImitatorConfig, make_en
 from pdc.train.prior import (DistillPriorConfig, PriorPaths, build_trainer, distill_prior,
                              standing_starts, steps_until_fall)
 
-REPO = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture(autouse=True, scope="module")
@@ -182,13 +177,10 @@ def test_stage_writes_model_metrics_and_standing_figures(teacher, mini_library, 
     assert list((tmp_path / "ckpt" / "tensorboard").iterdir())
 
 
-def _run_stage(params: Path, root: Path, teacher: Path, motions: Path) -> subprocess.Popen:
-    cmd = [sys.executable, str(REPO / "stages" / "distill_prior.py"), "--params", str(params),
-           "--teacher", str(teacher), "--motions", str(motions),
-           "--checkpoints", str(root / "ckpt"), "--out", str(root / "model"),
-           "--metrics", str(root / "metrics.json"), "--plots", str(root / "train.csv")]
-    return subprocess.Popen(cmd, cwd=root, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                            text=True, env={**os.environ, "PYTHONPATH": str(REPO)})
+def _run_stage(params: Path, root: Path, teacher: Path, motions: Path):
+    return start_stage("distill_prior.py", root, params=params, teacher=teacher,
+                       motions=motions, checkpoints=root / "ckpt", out=root / "model",
+                       metrics=root / "metrics.json", plots=root / "train.csv")
 
 
 def test_killed_distillation_resumes_from_its_last_checkpoint(teacher, mini_library, tmp_path):
@@ -197,14 +189,8 @@ def test_killed_distillation_resumes_from_its_last_checkpoint(teacher, mini_libr
     params.write_text(yaml.safe_dump({"distill_prior": _section(iterations, 1)}))
     proc = _run_stage(params, tmp_path, teacher, mini_library)
     ckpt = tmp_path / "ckpt"
-    deadline = time.time() + 120
-    while time.time() < deadline and not list(ckpt.glob("ckpt_000003.pt")):
-        time.sleep(0.05)
-        assert proc.poll() is None, proc.stdout.read()
-    proc.send_signal(signal.SIGKILL)  # a real kill, mid-training
-    proc.wait()
+    done = kill_after_checkpoint(proc, ckpt)  # a real kill, mid-training
     assert not (tmp_path / "metrics.json").exists()
-    done = max(int(p.stem.split("_")[1]) for p in ckpt.glob("ckpt_*.pt"))
     assert 3 <= done < iterations
     proc = _run_stage(params, tmp_path, teacher, mini_library)
     out, _ = proc.communicate(timeout=300)

@@ -2,22 +2,17 @@
 
 import csv
 import json
-import os
-import signal
-import subprocess
-import sys
-import time
 from pathlib import Path
 
 import pytest
 import yaml
 
+from conftest import kill_after_checkpoint, start_stage
 from pdc.config import from_dict
 from pdc.tools.imitator_curve import evaluate_checkpoints, plot
 from pdc.train.imitator import (CheckpointMismatch, ImitatorPaths, TrainImitatorConfig,
                                 load_imitator, train_imitator)
 
-REPO = Path(__file__).resolve().parents[1]
 
 
 def _section(iterations: int, save_every: int, **over) -> dict:
@@ -69,13 +64,10 @@ def test_training_beats_the_untrained_policy(mini_library, tmp_path):
         train_imitator(from_dict(TrainImitatorConfig, other), _paths(tmp_path, mini_library))
 
 
-def _run_stage(params: Path, root: Path, motions: Path) -> subprocess.Popen:
-    cmd = [sys.executable, str(REPO / "stages" / "train_imitator.py"), "--params", str(params),
-           "--motions", str(motions), "--checkpoints", str(root / "ckpt"),
-           "--out", str(root / "model"), "--metrics", str(root / "metrics.json"),
-           "--plots", str(root / "train.csv")]
-    return subprocess.Popen(cmd, cwd=root, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                            text=True, env={**os.environ, "PYTHONPATH": str(REPO)})
+def _run_stage(params: Path, root: Path, motions: Path):
+    return start_stage("train_imitator.py", root, params=params, motions=motions,
+                       checkpoints=root / "ckpt", out=root / "model",
+                       metrics=root / "metrics.json", plots=root / "train.csv")
 
 
 def test_killed_training_resumes_from_its_last_checkpoint(mini_library, tmp_path):
@@ -83,14 +75,8 @@ def test_killed_training_resumes_from_its_last_checkpoint(mini_library, tmp_path
     params.write_text(yaml.safe_dump({"train_imitator": _section(iterations=8, save_every=1)}))
     proc = _run_stage(params, tmp_path, mini_library)
     ckpt = tmp_path / "ckpt"
-    deadline = time.time() + 120
-    while time.time() < deadline and not list(ckpt.glob("ckpt_000003.pt")):
-        time.sleep(0.1)
-        assert proc.poll() is None, proc.stdout.read()
-    proc.send_signal(signal.SIGKILL)  # a real kill, mid-training
-    proc.wait()
+    done = kill_after_checkpoint(proc, ckpt)  # a real kill, mid-training
     assert not (tmp_path / "metrics.json").exists()
-    done = max(int(p.stem.split("_")[1]) for p in ckpt.glob("ckpt_*.pt"))
     assert 3 <= done < 8
     proc = _run_stage(params, tmp_path, mini_library)
     out, _ = proc.communicate(timeout=300)
