@@ -12,12 +12,12 @@ metrics may not lie inside an `outs` folder).
 from __future__ import annotations
 
 import argparse
-import json
 import logging
 import sys
 from pathlib import Path
 
 from pdc.config import load_section
+from pdc.io import write_json
 from pdc.scenes.build import synth_kitchens
 from pdc.scenes.config import SynthKitchensConfig
 
@@ -32,9 +32,7 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(message)s")
     cfg = load_section(SynthKitchensConfig, "synth_kitchens", args.params)
     stats = synth_kitchens(cfg, Path(args.out))
-    metrics = Path(args.metrics)
-    metrics.parent.mkdir(parents=True, exist_ok=True)
-    metrics.write_text(json.dumps({k: v for k, v in stats.items() if k != "config"}, indent=1))
+    write_json(args.metrics, {k: v for k, v in stats.items() if k != "config"})
     print(f"synth_kitchens: {stats['scenes']} scenes ({stats['train']} train, "
           f"{stats['test']} test), {stats['seconds_per_scene']} s per scene, "
           f"{stats['seconds_total']} s total, {len(stats['retries'])} retries, "

@@ -28,6 +28,7 @@ import torch
 from torch import nn
 
 from pdc.config import from_dict
+from pdc.io import write_json
 from pdc.models.mlp import mlp
 from pdc.rl.normalizer import RunningNorm
 
@@ -139,10 +140,7 @@ def save_pulse(folder: str | Path, model: Pulse, resolved: dict) -> None:
     block = {"config": asdict(model.cfg), "proprio_dim": model.proprio_dim,
              "goal_dim": model.goal_dim, "act_dim": model.act_dim,
              **resolved.get("pulse", {})}
-    text = json.dumps({**resolved, "pulse": block}, indent=2, sort_keys=True, default=str)
-    tmp = folder / ".config.json.tmp"
-    tmp.write_text(text + "\n")
-    tmp.replace(folder / "config.json")
+    write_json(folder / "config.json", {**resolved, "pulse": block})
 
 
 def load_pulse(folder: str | Path, device: str | torch.device = "cpu") -> tuple[Pulse, dict]:

@@ -3,7 +3,6 @@ temporary folder and renamed into place; the index lists only finished scenes.""
 
 from __future__ import annotations
 
-import json
 import logging
 import multiprocessing as mp
 import shutil
@@ -14,6 +13,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from pdc.io import write_json
 from pdc.scenes import generate, sampling
 from pdc.scenes.config import SynthKitchensConfig
 from pdc.scenes.mjcf import HANDLE_GROUP, Joints, build_scene_spec
@@ -75,7 +75,7 @@ def build_scene(layout: str, seed: int, folder: Path, cfg: SynthKitchensConfig) 
             "palette": {k: v.tolist() for k, v in pal.items()},
             "ngeom": int(model.ngeom), "nbody": int(model.nbody),
             "seconds": round(time.time() - t0, 2)}
-    (folder / SCENE_JSON).write_text(json.dumps(info, indent=1))
+    write_json(folder / SCENE_JSON, info)
     return info
 
 
@@ -126,7 +126,7 @@ def synth_kitchens(cfg: SynthKitchensConfig, out: Path) -> dict:
                         for i, r in enumerate(done)],
              "tabletop": "tabletop"}
     build_tabletop(cfg.tabletop, out / "tabletop", cfg)
-    (out / "index.json").write_text(json.dumps(index, indent=1))
+    write_json(out / "index.json", index)
     secs = [r["seconds"] for r in done]
     stats = {"scenes": len(done), "failed_configurations": [r for r in results if r["seed"] is None],
              "retries": [{"id": r["id"], **f} for r in results for f in r["failures"]],
@@ -138,5 +138,5 @@ def synth_kitchens(cfg: SynthKitchensConfig, out: Path) -> dict:
              "placements_found": sum(r["placements"] for r in done),
              "drawers": sum(r["drawers"] for r in done), "doors": sum(r["doors"] for r in done),
              "config": asdict(cfg)}
-    (out / "stats.json").write_text(json.dumps(stats, indent=1))
+    write_json(out / "stats.json", stats)
     return stats

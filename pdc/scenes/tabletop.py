@@ -3,12 +3,12 @@ humanoid spawn region in front of it (the humanoid faces +x, the table)."""
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import mujoco
 import numpy as np
 
+from pdc.io import write_json
 from pdc.scenes.config import SynthKitchensConfig, TabletopConfig
 from pdc.scenes.mjcf import COLLISION_GROUP, VISUAL_GROUP, base_scene_spec
 
@@ -58,5 +58,5 @@ def build_tabletop(cfg: TabletopConfig, folder: Path, kcfg: SynthKitchensConfig)
             "spawns": spawns.tolist(), "placements": placements.tolist(),
             "placement_support_geoms": ["table/top"] * len(placements),
             "drawers": [], "doors": [], "handle_group": None}
-    (folder / "scene.json").write_text(json.dumps(info, indent=1))
+    write_json(folder / "scene.json", info)
     return info

@@ -7,11 +7,9 @@ checkpoint), then evaluates the deterministic policy on every clip and writes th
 
 from __future__ import annotations
 
-import csv
 import dataclasses
 import json
 import logging
-import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -26,7 +24,7 @@ from pdc.eval.imitation import evaluate_imitation
 from pdc.humanoid.builder import HumanoidConfig, build_model
 from pdc.io import write_json
 from pdc.models.mlp import MLPActorCritic
-from pdc.rl.checkpoint import latest_checkpoint, load_checkpoint
+from pdc.rl.checkpoint import atomic_write, latest_checkpoint, load_checkpoint
 from pdc.rl.config import MLPConfig, PPOConfig, RunnerConfig
 from pdc.rl.runner import Runner
 from pdc.sim.cpu import CpuSimulator
@@ -119,7 +117,7 @@ def train_imitator(cfg: TrainImitatorConfig, paths: ImitatorPaths) -> dict:
 
     policy.eval()
     result = evaluate_imitation(env, deterministic(policy))
-    metrics = {**result["summary"], "untrained": _load_json(untrained_path),
+    metrics = {**result["summary"], "untrained": json.loads(untrained_path.read_text()),
                "iterations": runner.iteration, "samples": runner.samples,
                "train_seconds_this_run": round(train_seconds, 1),
                "unstable_resets": env.sim.num_unstable}
@@ -191,18 +189,7 @@ def load_imitator(folder: str | Path) -> tuple[MLPActorCritic, dict]:
     return policy, resolved
 
 
-def _load_json(path: Path) -> dict:
-    return json.loads(path.read_text())
-
-
 def _copy_history(src: Path, dst: Path) -> None:
     """The training curve for DVC plots: iteration, samples, reward, episode length, ..."""
-    if not src.exists():
-        return
-    dst.parent.mkdir(parents=True, exist_ok=True)
-    with src.open() as f:
-        rows = list(csv.reader(f))
-    tmp = dst.with_name(f".{dst.name}.tmp")
-    with tmp.open("w", newline="") as f:
-        csv.writer(f).writerows(rows)
-    os.replace(tmp, dst)
+    if src.exists():
+        atomic_write(dst, lambda f: f.write(src.read_bytes()))
