@@ -45,6 +45,19 @@ def test_dofs_actuators_sensors_cameras(model):
     assert np.linalg.norm(model.cam_pos[left] - model.cam_pos[right]) == pytest.approx(0.06)
 
 
+def test_head_cameras_look_forward_upright(model):
+    """In the T-pose every head camera looks along the head's +x (MuJoCo cameras look along
+    their -z) with the image's up (+y) along world +z and its right (+x) along the head's -y."""
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    head = data.xmat[model.body("Head").id].reshape(3, 3)
+    for name in CAMERA_NAMES:
+        cam = data.cam_xmat[model.camera(name).id].reshape(3, 3)
+        assert np.allclose(-cam[:, 2], head[:, 0], atol=1e-9)
+        assert np.allclose(cam[:, 1], head[:, 2], atol=1e-9)
+        assert np.allclose(cam[:, 0], -head[:, 1], atol=1e-9)
+
+
 def test_gains_per_group(model):
     def kp(name):
         return model.actuator_gainprm[model.actuator(name).id, 0]

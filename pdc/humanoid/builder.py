@@ -116,6 +116,10 @@ def _add_geoms(body, name: str, offsets: np.ndarray) -> None:
         _capsule(body, np.zeros(3), end, radius, _SKIN)
 
 
+# camera frame axes in the head frame (columns): x = head -y, y = head +z, z = x cross y = head -x
+_CAMERA_QUAT = [0.5, 0.5, -0.5, -0.5]
+
+
 def _add_cameras(head, cfg: HumanoidConfig) -> None:
     """Head cameras looking forward (+x of the head): one at the eyes and a stereo pair.
 
@@ -125,9 +129,8 @@ def _add_cameras(head, cfg: HumanoidConfig) -> None:
     eye = np.array([0.125, 0.0, 0.10])
     half = 0.5 * cfg.stereo_baseline
     for name, dy in zip(CAMERA_NAMES, (0.0, half, -half)):
-        cam = head.add_camera(name=name, pos=eye + (0, dy, 0), fovy=cfg.fovy,
-                              resolution=list(cfg.image_size))
-        cam.alt.xyaxes = [0, -1, 0, 0, 0, 1]
+        head.add_camera(name=name, pos=eye + (0, dy, 0), fovy=cfg.fovy, quat=_CAMERA_QUAT,
+                        resolution=list(cfg.image_size))
 
 
 def build_spec(cfg: HumanoidConfig | None = None,
