@@ -102,6 +102,7 @@ stages:
     deps:
       - stages/train_imitator.py
       - pdc/train/imitator.py
+      - pdc/train/resume.py
       - pdc/train/provenance.py
       - pdc/envs/imitation.py
       - pdc/envs/imitation_terms.py
@@ -116,6 +117,7 @@ stages:
       - pdc/rl/normalizer.py
       - pdc/rl/ppo.py
       - pdc/rl/runner.py
+      - pdc/rl/progress.py
       - pdc/rl/storage.py
       - pdc/rl/vecenv.py
       - pdc/models/__init__.py
@@ -152,6 +154,7 @@ stages:
       - stages/distill_prior.py
       - pdc/train/prior.py
       - pdc/train/imitator.py
+      - pdc/train/resume.py
       - pdc/train/provenance.py
       - pdc/envs/latent.py
       - pdc/envs/imitation.py
@@ -160,6 +163,7 @@ stages:
       - pdc/envs/terms.py
       - pdc/eval/imitation.py
       - pdc/rl/dagger.py
+      - pdc/rl/progress.py
       - pdc/rl/checkpoint.py
       - pdc/rl/history.py
       - pdc/rl/normalizer.py
@@ -188,3 +192,68 @@ stages:
           cache: false
           x: samples
           y: dagger/action_mse
+
+  train_oracle:
+    cmd: >-
+      python stages/train_oracle.py --scene data/processed/kitchens/tabletop
+      --objects data/processed/objects --pregrasps data/processed/pregrasps/pregrasps.npz
+      --motions data/processed/motions/motions.npz --prior models/pulse_x
+      --checkpoints checkpoints/tabletop_state --out models/tabletop_state
+      --metrics metrics/tabletop_state.json --plots metrics/tabletop_state_train.csv
+    deps:
+      - stages/train_oracle.py
+      - pdc/train/oracle.py
+      - pdc/train/resume.py
+      - pdc/train/provenance.py
+      - pdc/envs/tabletop.py
+      - pdc/envs/tabletop_scene.py
+      - pdc/envs/tabletop_terms.py
+      - pdc/envs/tabletop_episodes.py
+      - pdc/envs/tabletop_view.py
+      - pdc/envs/schedule.py
+      - pdc/envs/latent.py
+      - pdc/envs/observations.py
+      - pdc/envs/terms.py
+      - pdc/eval/tabletop.py
+      - pdc/vision
+      - pdc/rl/__init__.py
+      - pdc/rl/actor_critic.py
+      - pdc/rl/checkpoint.py
+      - pdc/rl/config.py
+      - pdc/rl/history.py
+      - pdc/rl/normalizer.py
+      - pdc/rl/ppo.py
+      - pdc/rl/runner.py
+      - pdc/rl/progress.py
+      - pdc/rl/storage.py
+      - pdc/rl/vecenv.py
+      - pdc/models/__init__.py
+      - pdc/models/mlp.py
+      - pdc/models/pulse.py
+      - pdc/sim
+      - pdc/humanoid
+      - pdc/assets/mjcf.py
+      - pdc/scenes/load.py
+      - pdc/data/motionlib.py
+      - pdc/data/rotations.py
+      - pdc/config.py
+      - pdc/io.py
+      - data/processed/kitchens/tabletop
+      - data/processed/objects
+      - data/processed/pregrasps/pregrasps.npz
+      - data/processed/motions/motions.npz
+      - models/pulse_x
+    params:
+      - train_oracle
+    outs:
+      - checkpoints/tabletop_state:
+          persist: true   # resume from here; delete it to train from scratch
+      - models/tabletop_state
+    metrics:
+      - metrics/tabletop_state.json:
+          cache: false
+    plots:
+      - metrics/tabletop_state_train.csv:
+          cache: false
+          x: samples
+          y: episode/return

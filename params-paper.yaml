@@ -171,3 +171,31 @@ synth_kitchens:
     placement_margin: 0.1
     spawn_distance: [0.25, 0.45]
     spawn_half_width: 0.3
+
+# The tabletop state oracle at the paper's settings (PPO: sigma 0.36, gamma 0.99, clip 0.2,
+# lr 2e-5; Omnigrasp-size MLP). Thousands of envs want a GPU backend (issue: scale out).
+train_oracle:
+  seed: 0
+  num_envs: 1024
+  num_threads: 0
+  torch_threads: 0
+  substeps: 4
+  eval_rounds: 4
+  eval_seed: 1
+  init_mean_pose: true
+  env:
+    split: train
+    action_space: latent
+    contact_start_s: 2.0
+    carry_s: 2.0
+    release_s: 1.0
+    goal_period_s: 2.0
+    rewards:
+      approach: {weight: 5.0, params: {radius: 0.2}}
+      pregrasp: {weight: 1.0, params: {radius: 0.2, w_pos: 0.5, w_rot: 0.3, k_pos: 100.0, k_rot: 100.0}}
+      object: {weight: 1.0, params: {k: 5.0}}
+      release: {weight: 1.0, params: {}}
+      look_at: {weight: 0.1, params: {}}
+  model: {actor_hidden: [2048, 1024, 512], critic_hidden: [2048, 1024, 512], activation: silu}
+  ppo: {horizon: 32, gamma: 0.99, lam: 0.95, clip: 0.2, lr: 0.00002, desired_kl: 0.0, epochs: 5, minibatches: 4, action_sigma: 0.36}
+  runner: {iterations: 100000, save_every: 500, keep_checkpoints: 5, seed: 0}

@@ -154,3 +154,48 @@ synth_kitchens:
     placement_margin: 0.1
     spawn_distance: [0.25, 0.45]
     spawn_half_width: 0.3
+
+# Tabletop state oracle (Omnigrasp-style baseline, docs/tabletop.md): privileged object state,
+# an MLP in the PULSE-X latent space. Mini scale: a few minutes on 2 cores.
+train_oracle:
+  seed: 0
+  num_envs: 16
+  num_threads: 0
+  torch_threads: 1
+  substeps: 4
+  eval_rounds: 2
+  eval_seed: 1
+  init_mean_pose: true      # joint actions only: start at a standing pose
+  env:
+    split: train
+    action_space: latent      # latent (PULSE-X) | joints (ablation)
+    contact_start_s: 2.0
+    carry_s: 2.0
+    release_s: 1.0
+    goal_period_s: 2.0
+    rewards:
+      approach: {weight: 5.0, params: {radius: 0.2}}
+      pregrasp: {weight: 1.0, params: {radius: 0.2, w_pos: 0.5, w_rot: 0.3, k_pos: 100.0,
+                                       k_rot: 100.0}}
+      object: {weight: 1.0, params: {k: 5.0}}
+      release: {weight: 1.0, params: {}}
+      look_at: {weight: 0.1, params: {}}
+  model:
+    actor_hidden: [256, 256]
+    critic_hidden: [256, 256]
+    activation: silu
+  ppo:
+    horizon: 32
+    gamma: 0.99
+    lam: 0.95
+    clip: 0.2
+    lr: 0.0003
+    desired_kl: 0.01
+    epochs: 4
+    minibatches: 4
+    action_sigma: 0.36        # the paper's
+  runner:
+    iterations: 40
+    save_every: 10
+    keep_checkpoints: 2
+    seed: 0

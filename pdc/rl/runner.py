@@ -9,6 +9,9 @@ Logs per logged iteration (TensorBoard tag / CSV column):
   episode/terminated_frac      share of those ended by termination (rest: truncation)
   loss/<name>                  PPO.update() means: surrogate, value, approx_kl, clip_fraction, grad_norm
   metrics/<name>               per-step mean of info["metrics"]
+  episode/<name>               mean over the episodes that ended this iteration of
+                               info["episode_metrics"][name] ([N] values of the rows that ended
+                               at this step; NaN entries are left out)
   perf/steps_per_s, perf/collect_s, perf/update_s
 """
 
@@ -29,6 +32,7 @@ from pdc.rl.actor_critic import ActorCritic
 from pdc.rl.config import PPOConfig, RunnerConfig
 from pdc.rl.history import History
 from pdc.rl.ppo import PPO
+from pdc.rl.progress import progress_interval
 from pdc.rl.vecenv import VecEnv, critic_obs_of
 
 
@@ -105,6 +109,7 @@ class Runner:
                    if self.history_path is not None else None)
         row: dict[str, Any] = {"iteration": self.iteration, "samples": self.samples}
         bar = tqdm(total=cfg.iterations, initial=self.iteration, desc="ppo", unit="it",
+                   mininterval=progress_interval(),
                    disable=not cfg.progress)
         try:
             while self.iteration < cfg.iterations:
@@ -141,6 +146,7 @@ class Runner:
         reward_sum = torch.zeros(())
         term_sums: dict[str, torch.Tensor] = {}
         metric_sums: dict[str, float] = {}
+        ep_sums: dict[str, list[float]] = {}  # name -> [sum, count]
         ep_ret_sum, ep_len_sum = torch.zeros(()), torch.zeros(())
         n_episodes, n_terminated = torch.zeros(()), torch.zeros(())
         obs, critic_obs = self.obs, self.critic_obs
@@ -156,6 +162,12 @@ class Runner:
                 term_sums[name] = term_sums.get(name, 0.0) + term.detach().float().mean().cpu()
             for name, value in info.get("metrics", {}).items():
                 metric_sums[name] = metric_sums.get(name, 0.0) + float(value)
+            for name, values in info.get("episode_metrics", {}).items():
+                v = torch.as_tensor(values).float()
+                ok = ~torch.isnan(v)
+                acc = ep_sums.setdefault(name, [0.0, 0])
+                acc[0] += float(v[ok].sum())
+                acc[1] += int(ok.sum())
             done = (terminated | truncated).cpu()
             self.ep_return += reward
             self.ep_length += 1
@@ -175,6 +187,7 @@ class Runner:
                  "episode/count": n}
         stats.update({f"reward/{k}": float(v) / horizon for k, v in term_sums.items()})
         stats.update({f"metrics/{k}": v / horizon for k, v in metric_sums.items()})
+        stats.update({f"episode/{k}": (s / c if c else math.nan) for k, (s, c) in ep_sums.items()})
         return stats
 
     def log(self, writer: SummaryWriter | None, history: History | None, row: dict) -> None:

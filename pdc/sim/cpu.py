@@ -116,7 +116,8 @@ class CpuSimulator(Simulator):
             dof_pos=np.array(self._qpos[:, lay.dof_qpos]),
             dof_vel=np.array(self._qvel[:, lay.dof_qvel]),
             contact_force=force.reshape(self.num_envs, -1, 3),
-            qpos=np.array(self._qpos), qvel=np.array(self._qvel), time=np.array(self._time))
+            qpos=np.array(self._qpos), qvel=np.array(self._qvel),
+            sensordata=np.array(self._sensordata), time=np.array(self._time))
 
     def close(self) -> None:
         self._batch = None

@@ -28,6 +28,7 @@ class SimState:
     contact_force: np.ndarray  # [N, 30, 3] net contact force on each hand body, world, N
     qpos: np.ndarray  # [N, nq] MuJoCo's full generalised positions (all bodies of the model)
     qvel: np.ndarray  # [N, nv] MuJoCo's generalised velocities (free joints: see docs/sim.md)
+    sensordata: np.ndarray  # [N, nsensordata] every sensor of the model (a task's own sensors)
     time: np.ndarray  # [N] simulated seconds since each env's last reset
 
     @property

@@ -24,17 +24,14 @@ from pdc.eval.imitation import evaluate_imitation
 from pdc.humanoid.builder import HumanoidConfig, build_model
 from pdc.io import write_json
 from pdc.models.mlp import MLPActorCritic
-from pdc.rl.checkpoint import atomic_write, latest_checkpoint, load_checkpoint
+from pdc.rl.checkpoint import atomic_write
 from pdc.rl.config import MLPConfig, PPOConfig, RunnerConfig
 from pdc.rl.runner import Runner
 from pdc.sim.cpu import CpuSimulator
 from pdc.train.provenance import git_revision
+from pdc.train.resume import CheckpointMismatch, check_resumable  # noqa: F401 (re-exported)
 
 log = logging.getLogger(__name__)
-
-
-class CheckpointMismatch(RuntimeError):
-    """The checkpoint folder holds a run of another configuration."""
 
 
 @dataclass(frozen=True)
@@ -127,36 +124,6 @@ def train_imitator(cfg: TrainImitatorConfig, paths: ImitatorPaths) -> dict:
     _copy_history(paths.checkpoints / "history.csv", paths.plots)
     env.sim.close()
     return metrics
-
-
-# Keys that may change between a run and its continuation: how long and how fast it runs.
-_RESUMABLE_CHANGES = {"num_threads", "torch_threads", "runner.iterations", "runner.save_every",
-                      "runner.keep_checkpoints", "runner.log_every", "runner.progress"}
-
-
-def _flatten(d: dict, prefix: str = "") -> dict:
-    out = {}
-    for k, v in d.items():
-        key = f"{prefix}{k}"
-        out.update(_flatten(v, key + ".") if isinstance(v, dict) else {key: v})
-    return out
-
-
-def check_resumable(folder: Path, cfg: TrainImitatorConfig) -> None:
-    """Refuse to continue a checkpointed run under a different config (other than its length
-    and thread counts): a changed sigma or reward must not silently extend an old run."""
-    path = latest_checkpoint(folder)
-    if path is None:
-        return
-    saved = load_checkpoint(path)["config"].get("train_imitator", {})
-    old = _flatten(json.loads(json.dumps(saved)))  # tuples and lists alike
-    new = _flatten(json.loads(json.dumps(dataclasses.asdict(cfg))))
-    changed = sorted(k for k in set(old) | set(new)
-                     if old.get(k) != new.get(k) and k not in _RESUMABLE_CHANGES)
-    if changed:
-        raise CheckpointMismatch(
-            f"{folder}: its checkpoints were trained with other params ({', '.join(changed)}); "
-            "delete the folder to start over, or restore those params to continue that run")
 
 
 def save_model(folder: Path, policy: MLPActorCritic, resolved: dict, metrics: dict) -> None:

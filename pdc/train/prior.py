@@ -43,6 +43,7 @@ from pdc.rl.dagger import (DaggerCollector, DaggerConfig, LabelledRollout, env_m
                            linear_schedule)
 from pdc.rl.history import History
 from pdc.rl.normalizer import RunningNorm
+from pdc.rl.progress import progress_interval
 from pdc.train.imitator import (CheckpointMismatch, TrainImitatorConfig, load_imitator,
                                 make_env)
 from pdc.train.provenance import git_revision
@@ -175,6 +176,7 @@ class PriorTrainer:
         history = History(history_path, self.iteration) if history_path is not None else None
         row: dict = {"iteration": self.iteration, "samples": self.samples}
         bar = tqdm(total=d.iterations, initial=self.iteration, desc="dagger", unit="it",
+                   mininterval=progress_interval(),
                    disable=not d.progress)
         try:
             while self.iteration < d.iterations:

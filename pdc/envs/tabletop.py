@@ -1,0 +1,409 @@
+"""The tabletop task: reach an object on a table with the commanded hand(s), pick it up, carry it
+to a 3D goal marker, put it down (docs/tabletop.md).
+
+Each episode: the humanoid stands at a random point of the scene's spawn region in a standing
+pose from the motion library, facing the table (yaw noise), one object of the split rests on the
+table at its GRAB resting orientation (turned about z so its pre-grasp faces the humanoid) with
+one of its pre-grasps; the schedule gives ``contact_start`` (pick up by then) and
+``contact_end`` (let go from then); the goal marker is sampled above the table near the object
+and moved every ``goal_period_s``.
+
+Observation groups (``observation_groups``): ``proprio`` [N, 868] (``pdc.envs.latent``), the
+``privileged`` task state of the oracle [N, 553] (object position, 6-D rotation, BPS code, goal,
+hand commands, future contact schedule; heading frame), and the ``image`` (``render_view``, only
+when asked). ``obs`` (the VecEnv observation) is ``concat(proprio, privileged)``: this is the
+state oracle's env; a visual policy reads ``proprio`` and the image only.
+
+Action: a 48-D latent through the frozen PULSE-X decoder (``action_space: latent``), or the
+153 PD targets directly in the imitation convention (``joints``, the ablation).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+
+from pdc.config import from_dict
+from pdc.data import rotations as rot
+from pdc.data.motionlib import MotionLibrary
+from pdc.envs import schedule as sch
+from pdc.envs import tabletop_terms as tt
+from pdc.envs.latent import LatentActions, proprioception_of
+from pdc.envs.observations import heading_inverse, rot6d, to_heading
+from pdc.envs.tabletop_episodes import EpisodeTracker
+from pdc.envs.tabletop_scene import TabletopScene
+from pdc.envs.terms import TermConfig, combine
+from pdc.humanoid import skeleton as sk
+from pdc.sim.base import Simulator
+
+HEAD = sk.BODY_NAMES.index("Head")
+FUTURE_STEPS = 10  # the oracle's future contact schedule: 10 points ...
+
+
+def _default_rewards() -> dict:
+    return {"approach": {"weight": 5.0, "params": {"radius": 0.2}},
+            "pregrasp": {"weight": 1.0, "params": {"radius": 0.2, "w_pos": 0.5, "w_rot": 0.3,
+                                                    "k_pos": 100.0, "k_rot": 100.0}},
+            "object": {"weight": 1.0, "params": {"k": 5.0}},
+            "release": {"weight": 1.0, "params": {}},
+            "look_at": {"weight": 0.1, "params": {}}}
+
+
+def _default_terminations() -> dict:
+    return {"no_contact": {"grace_steps": 15}, "late_contact": {"grace_steps": 15},
+            "far_from_marker": {"max_steps": 60}, "fallen": {"min_head_height": 0.6}}
+
+
+@dataclass(frozen=True)
+class TabletopConfig:
+    """The tabletop task (a part of the ``train_oracle`` / ``train_tabletop`` params)."""
+
+    num_envs: int = 16
+    split: str = "train"
+    action_space: str = "latent"      # latent (PULSE-X) | joints (ablation)
+    contact_start_s: float = 2.0      # pick the object up by then (paper: 2 s)
+    carry_s: float = 2.0              # then carry it to the marker (paper: 2 s)
+    release_s: float = 1.0            # then let go; the episode ends after this
+    goal_period_s: float = 2.0        # the marker moves this often
+    goal_offset_xy: float = 0.2       # m: marker within this of the object's start (x, y)
+    goal_height: tuple[float, float] = (0.1, 0.35)  # m above the table top
+    object_depth: float = 0.15        # m: objects within this of the region's near edge (x)
+    object_half_width: float = 0.25   # m: and |y| below this
+    object_yaw_noise: float = 0.5     # rad, about the orientation facing the humanoid
+    spawn_yaw_noise: float = 0.3      # rad, about facing the table
+    standing_speed: float = 0.3       # m/s: library frames slower than this are start poses
+    far_distance: float = 0.25        # m, object to marker (the far_from_marker counter)
+    lift_height: float = 0.05         # m above its start: the object counts as picked up
+    success_distance: float = 0.25    # m to the marker: the object reached it
+    future_step: float = 0.1          # s between the points of the future contact schedule
+    rewards: dict = field(default_factory=_default_rewards)
+    terminations: dict = field(default_factory=_default_terminations)
+
+    def steps(self, seconds: float, dt: float) -> int:
+        return int(round(seconds / dt))
+
+
+class TabletopEnv:
+    """Batched tabletop env over a ``Simulator`` of ``scene.model`` (the VecEnv contract)."""
+
+    def __init__(self, cfg: TabletopConfig, scene: TabletopScene, library: MotionLibrary,
+                 sim: Simulator, rng: np.random.Generator, latent: LatentActions | None = None):
+        if sim.num_envs != cfg.num_envs:
+            raise ValueError(f"simulator has {sim.num_envs} envs, config asks {cfg.num_envs}")
+        if cfg.action_space not in ("latent", "joints"):
+            raise ValueError(f"action_space must be 'latent' or 'joints', not "
+                             f"{cfg.action_space!r}")
+        if cfg.action_space == "latent" and latent is None:
+            raise ValueError("action_space 'latent' needs the PULSE-X model (LatentActions)")
+        self.cfg, self.scene, self.sim, self.rng, self.latent = cfg, scene, sim, rng, latent
+        self.num_envs = n = cfg.num_envs
+        self.reward_cfg = {k: from_dict(TermConfig, v, f"rewards.{k}")
+                           for k, v in cfg.rewards.items()}
+        self.term_cfg = {k: dict(v) for k, v in cfg.terminations.items()}
+        dt = sim.dt
+        self.contact_start = cfg.steps(cfg.contact_start_s, dt)
+        self.contact_end = self.contact_start + cfg.steps(cfg.carry_s, dt)
+        self.episode_steps = self.contact_end + cfg.steps(cfg.release_s, dt)
+        self.goal_period = max(1, cfg.steps(cfg.goal_period_s, dt))
+        self.future_offsets = np.arange(1, FUTURE_STEPS + 1) * max(1, cfg.steps(cfg.future_step,
+                                                                                  dt))
+        lo, hi = sim.ctrl_range[:, 0], sim.ctrl_range[:, 1]
+        self.ctrl_lo, self.ctrl_hi = lo, hi
+        scale = latent.action_scale if latent is not None else 1.0
+        self.action_scale = scale * 0.5 * (hi - lo)
+        self.act_dim = latent.latent_dim if cfg.action_space == "latent" else sim.nu
+        self._starts = self._standing_frames(library)
+        self._eye_gaze_local()
+        m = scene.model
+        self.hq, self.hv = sim.humanoid_qpos_slice, sim.humanoid_qvel_slice
+        # per-env episode state
+        self.t = np.zeros(n, np.int64)
+        self.seq = np.zeros(n, np.int64)  # pre-grasp sequence (GraspSet row)
+        self.obj = np.zeros(n, np.int64)  # object index
+        self.goal = np.zeros((n, 3))
+        self.obj_start = np.zeros((n, 3))
+        self.hand_dist_prev = np.zeros((n, 2))
+        self.far_steps = np.zeros(n, np.int64)
+        self.touched = np.zeros(n, bool)
+        self.targets = np.zeros((n, sim.nu))
+        self.qpos0 = m.qpos0.copy()
+        self.tracker = EpisodeTracker(n)
+        self.auto_reset = True
+        self._pool = None
+        self._proprio: torch.Tensor | None = None
+        self.obs_dim = int(self.observe().shape[1])
+
+    # -- set-up helpers ----------------------------------------------------------------------
+    def _standing_frames(self, lib: MotionLibrary) -> dict[str, np.ndarray]:
+        f = lib.frames
+        speed = np.linalg.norm(f["body_vel"][:, 0, :2], axis=-1)
+        ids = np.flatnonzero(speed < self.cfg.standing_speed)
+        if ids.size == 0:
+            ids = np.arange(lib.num_frames)
+        keys = ("root_pos", "root_quat", "dof_pos", "dof_vel", "body_vel", "body_angvel")
+        return {k: f[k][ids].astype(np.float64) for k in keys}
+
+    def _eye_gaze_local(self) -> None:
+        """The head camera's position and viewing direction (its -z) in the Head body frame."""
+        m = self.scene.model
+        cam = m.camera("head_cam")
+        self.eye_local = cam.pos.copy()
+        self.gaze_local = rot.quat_rotate(cam.quat.copy(), np.array([0.0, 0.0, -1.0]))
+
+    # -- resets ------------------------------------------------------------------------------
+    def _reset_envs(self, ids: np.ndarray) -> None:
+        if ids.size == 0:
+            return
+        k, rng, cfg, sc = ids.size, self.rng, self.cfg, self.scene
+        g = sc.grasps
+        # object, then one of its pre-grasps: objects equally often
+        obj = rng.integers(len(g.objects), size=k)
+        seq = np.array([rng.choice(np.flatnonzero(g.object_index == o)) for o in obj])
+        # humanoid: a standing library frame moved to a spawn point, turned to face the table
+        s = self._starts
+        f = rng.integers(len(s["root_pos"]), size=k)
+        spawn = rng.uniform(sc.spawn_min, sc.spawn_max, size=(k, 2))
+        yaw = sc.spawn_yaw + rng.uniform(-cfg.spawn_yaw_noise, cfg.spawn_yaw_noise, size=k)
+        q_inv = heading_inverse(s["root_quat"][f])
+        turn = rot.quat_mul(_yaw_quat(yaw), q_inv)  # heading -> yaw
+        root_quat = rot.quat_normalize(rot.quat_mul(turn, s["root_quat"][f]))
+        root_pos = np.c_[spawn, s["root_pos"][f, 2]]
+        qpos = np.tile(self.qpos0, (k, 1))
+        qvel = np.zeros((k, self.sim.nv))
+        qpos[:, self.hq] = np.concatenate([root_pos, root_quat, s["dof_pos"][f]], axis=1)
+        ang_b = rot.quat_rotate(rot.quat_conj(s["root_quat"][f]), s["body_angvel"][f, 0])
+        qvel[:, self.hv] = np.concatenate([rot.quat_rotate(turn, s["body_vel"][f, 0]), ang_b,
+                                           s["dof_vel"][f]], axis=1)
+        # the object on the table, its pre-grasp turned toward the humanoid
+        lo = sc.placement_min
+        hi = np.array([lo[0] + cfg.object_depth, cfg.object_half_width])
+        xy = rng.uniform(lo, np.minimum(hi, sc.placement_max), size=(k, 2))
+        xy[:, 1] = np.clip(xy[:, 1], max(-cfg.object_half_width, lo[1]), sc.placement_max[1])
+        quat = self._facing_quat(seq, rng.uniform(-cfg.object_yaw_noise, cfg.object_yaw_noise,
+                                                  size=k))
+        for i in range(k):
+            o = obj[i]
+            z = sc.table_top_z + sc.assets[o].rest_height(quat[i]) + 2e-3
+            a = sc.obj_qpos[o]
+            qpos[i, a:a + 7] = np.r_[xy[i], z, quat[i]]
+        self.sim.reset(ids, qpos, qvel)
+        self.targets[ids] = np.clip(s["dof_pos"][f], self.ctrl_lo, self.ctrl_hi)
+        self.obj[ids], self.seq[ids], self.t[ids] = obj, seq, 0
+        self.obj_start[ids] = qpos[np.arange(k)[:, None], sc.obj_qpos[obj][:, None]
+                                   + np.arange(3)]
+        self._new_goal(ids)
+        self.far_steps[ids] = 0
+        self.touched[ids] = False
+        state = self.sim.state().rows(ids)
+        self.hand_dist_prev[ids] = tt.hand_distance(*self._hand_and_pregrasp(state, ids)[::2])
+        self.tracker.start(ids, self.obj_start[ids, 2])
+
+    def _facing_quat(self, seq: np.ndarray, noise: np.ndarray) -> np.ndarray:
+        """[K, 4] GRAB resting orientations turned about z so the used wrists' mean offset from
+        the object points at -x (toward the humanoid), plus ``noise`` rad."""
+        g = self.scene.grasps
+        q = g.object_quat_w[seq]
+        wrist = rot.quat_rotate(q[:, None], g.hand_pos_o[seq, :, 0])  # [K, 2, 3]
+        used = g.hand_used[seq][..., None]
+        off = (wrist * used).sum(1) / np.maximum(used.sum(1), 1)
+        yaw = np.pi - np.arctan2(off[:, 1], off[:, 0]) + noise
+        return rot.quat_normalize(rot.quat_mul(_yaw_quat(yaw), q))
+
+    def _new_goal(self, ids: np.ndarray) -> None:
+        cfg, sc = self.cfg, self.scene
+        k = ids.size
+        xy = self.obj_start[ids, :2] + self.rng.uniform(-cfg.goal_offset_xy, cfg.goal_offset_xy,
+                                                        size=(k, 2))
+        xy = np.clip(xy, sc.placement_min, sc.placement_max)
+        z = sc.table_top_z + self.rng.uniform(*cfg.goal_height, size=k)
+        self.goal[ids] = np.c_[xy, z]
+
+    def reset(self) -> torch.Tensor:
+        self._reset_envs(np.arange(self.num_envs))
+        return self.observe()
+
+    # -- state pieces --------------------------------------------------------------------------
+    def _object_pose(self, state, ids=None) -> tuple[np.ndarray, np.ndarray]:
+        """Positions [K, 3] and orientations [K, 4] of each env's object."""
+        obj = self.obj if ids is None else self.obj[ids]
+        adr = self.scene.obj_qpos[obj][:, None] + np.arange(7)
+        q = state.qpos[np.arange(len(obj))[:, None], adr]
+        return q[:, :3], q[:, 3:]
+
+    def _hand_and_pregrasp(self, state, ids=None):
+        """(hand_pos [K, 2, 16, 3], hand_quat, pre_pos, pre_quat) world; the pre-grasp moves
+        with the object."""
+        seq = self.seq if ids is None else self.seq[ids]
+        g, hb = self.scene.grasps, self.scene.hand_body_index
+        pos, quat = self._object_pose(state, ids)
+        hand_pos, hand_quat = state.body_pos[:, hb], state.body_quat[:, hb]
+        qb = np.broadcast_to(quat[:, None, None], g.hand_pos_o[seq].shape[:-1] + (4,))
+        pre_pos = rot.quat_rotate(qb, g.hand_pos_o[seq]) + pos[:, None, None]
+        pre_quat = rot.quat_mul(np.broadcast_to(quat[:, None, None], g.hand_quat_o[seq].shape),
+                                g.hand_quat_o[seq])
+        return hand_pos, hand_quat, pre_pos, pre_quat
+
+    def _touch(self, state, ids=None) -> np.ndarray:
+        obj = self.obj if ids is None else self.obj[ids]
+        adr = self.scene.touch_adr[obj]  # [K, 2]
+        return state.sensordata[np.arange(len(obj))[:, None], adr] > 0
+
+    def _eye_gaze(self, state) -> tuple[np.ndarray, np.ndarray]:
+        q = state.body_quat[:, HEAD]
+        eye = state.body_pos[:, HEAD] + rot.quat_rotate(q, np.broadcast_to(self.eye_local,
+                                                                           (len(q), 3)))
+        return eye, rot.quat_rotate(q, np.broadcast_to(self.gaze_local, (len(q), 3)))
+
+    def commands(self, ids=None) -> np.ndarray:
+        """[K, 2] hand commands (IDLE / READY / GRASP) now."""
+        t = self.t if ids is None else self.t[ids]
+        used = self.scene.grasps.hand_used[self.seq if ids is None else self.seq[ids]]
+        k = len(t)
+        return sch.hand_commands(t, np.full(k, self.contact_start), np.full(k, self.contact_end),
+                                 used)
+
+    # -- observations --------------------------------------------------------------------------
+    def privileged(self, state, ids=None) -> np.ndarray:
+        """[K, 553] the oracle's task state, heading frame, relative to the root."""
+        t = self.t if ids is None else self.t[ids]
+        obj = self.obj if ids is None else self.obj[ids]
+        seq = self.seq if ids is None else self.seq[ids]
+        goal = self.goal if ids is None else self.goal[ids]
+        k = len(t)
+        root = state.body_pos[:, 0]
+        q_inv = heading_inverse(state.body_quat[:, 0])
+        pos, quat = self._object_pose(state, ids)
+        obj_h = to_heading(q_inv, (pos - root)[:, None])[:, 0]
+        goal_h = to_heading(q_inv, (goal - root)[:, None])[:, 0]
+        rot_h = rot6d(rot.quat_mul(q_inv, quat))
+        future = sch.future_contacts(t, np.full(k, self.contact_start),
+                                     np.full(k, self.contact_end),
+                                     self.scene.grasps.hand_used[seq], self.future_offsets)
+        parts = [obj_h, rot_h, self.scene.grasps.bps[obj], goal_h, goal_h - obj_h,
+                 sch.one_hot_commands(self.commands(ids)), future.reshape(k, -1)]
+        return np.concatenate(parts, axis=1).astype(np.float32)
+
+    def observation_groups(self, state=None, ids=None) -> dict[str, torch.Tensor]:
+        state = state if state is not None else self.sim.state()
+        prop = proprioception_of(state)
+        return {"proprio": prop, "privileged": torch.from_numpy(self.privileged(state, ids))}
+
+    def observe(self) -> torch.Tensor:
+        groups = self.observation_groups()
+        self._proprio = groups["proprio"]
+        return torch.cat([groups["proprio"], groups["privileged"]], dim=1)
+
+    def render_view(self, modality: str = "stereo", size: int | None = None) -> np.ndarray:
+        """The agent's view with every overlay (``pdc.vision.view.agent_view``), uint8."""
+        from pdc.envs.tabletop_view import render_agent_view
+        return render_agent_view(self, modality, size)
+
+    # -- step ----------------------------------------------------------------------------------
+    def mean_pose_action(self) -> np.ndarray:
+        """[153] the joint action (``action_space: joints``) whose PD targets are the mean of
+        the library's standing poses: a starting output that stands, unlike the T-pose."""
+        mean = np.clip(self._starts["dof_pos"].mean(axis=0), self.ctrl_lo, self.ctrl_hi)
+        return mean / np.maximum(self.action_scale, 1e-6)
+
+    def actions_to_targets(self, actions: torch.Tensor) -> np.ndarray:
+        if self.cfg.action_space == "latent":
+            actions = self.latent.actions(self._proprio, actions.float())
+        a = actions.detach().cpu().numpy().astype(np.float64)
+        return np.clip(self.action_scale * a, self.ctrl_lo, self.ctrl_hi)
+
+    def step(self, actions):
+        actions = torch.as_tensor(actions)
+        if self._proprio is None:
+            self.observe()
+        self.targets = self.actions_to_targets(actions)
+        self.sim.set_targets(self.targets)
+        unstable = self.sim.step()
+        self.t += 1
+        moved = np.flatnonzero(self.t % self.goal_period == 0)
+        self._new_goal(moved)
+        state = self.sim.state()
+        ctx = self._context(state)
+        reward, parts = combine(tt.REWARD_TERMS, self.reward_cfg, ctx)
+        ends = tt.terminations(self.term_cfg, ctx)
+        terminated = unstable.copy()
+        for v in ends.values():
+            terminated |= v
+        truncated = ~terminated & (self.t >= self.episode_steps)
+        self.hand_dist_prev = ctx["hand_dist"]
+        self.tracker.update(ctx, self.t, self.contact_start, self.contact_end,
+                            self.cfg.lift_height, self.cfg.success_distance)
+        groups = self.observation_groups(state)
+        obs = torch.cat([groups["proprio"], groups["privileged"]], dim=1)
+        info = {"reward_terms": {k: torch.from_numpy(v.astype(np.float32))
+                                 for k, v in parts.items()},
+                "metrics": {"unstable": float(unstable.sum()),
+                            **{f"end_{k}": float(v.mean()) for k, v in ends.items()},
+                            "hand_pregrasp_distance_m": float(
+                                tt._mean_used(ctx["hand_dist"], ctx["hand_used"])[
+                                    ctx["before"]].mean()) if ctx["before"].any() else 0.0},
+                "final_obs": obs.clone()}
+        done = np.flatnonzero(terminated | truncated)
+        names = np.asarray(self.scene.grasps.objects)[self.obj[done]]
+        info["episode_metrics"] = self.tracker.finish(
+            done, truncated[done], self.scene.grasps.hand_used[self.seq[done]], names)
+        if done.size and self.auto_reset:
+            self._reset_envs(done)
+            fresh = self.observation_groups(self.sim.state().rows(done), done)
+            groups["proprio"][done] = fresh["proprio"]
+            obs[done] = torch.cat([fresh["proprio"], fresh["privileged"]], dim=1)
+        self._proprio = groups["proprio"]
+        return (obs, torch.from_numpy(reward.astype(np.float32)), torch.from_numpy(terminated),
+                torch.from_numpy(truncated), info)
+
+    def _context(self, state) -> dict:
+        hand_pos, hand_quat, pre_pos, pre_quat = self._hand_and_pregrasp(state)
+        before, carry, after = sch.phase_masks(self.t, self.contact_start, self.contact_end)
+        obj_pos, _ = self._object_pose(state)
+        touch = self._touch(state)
+        used = self.scene.grasps.hand_used[self.seq]
+        held = tt.correct_touch(touch, used)
+        self.touched |= held
+        far = carry & (np.linalg.norm(obj_pos - self.goal, axis=-1) > self.cfg.far_distance)
+        self.far_steps = np.where(far, self.far_steps + 1, 0)
+        eye, gaze = self._eye_gaze(state)
+        return {"before": before, "carry": carry, "after": after, "hand_used": used,
+                "hand_pos": hand_pos, "pre_pos": pre_pos, "hand_quat": hand_quat,
+                "pre_quat": pre_quat, "hand_dist": tt.hand_distance(hand_pos, pre_pos),
+                "hand_dist_prev": self.hand_dist_prev, "obj_pos": obj_pos,
+                "target_pos": self.goal.copy(), "touch": touch, "eye": eye, "gaze": gaze,
+                "head_z": state.body_pos[:, HEAD, 2], "touched": self.touched.copy(),
+                "since_start": self.t - self.contact_start, "since_end": self.t - self.contact_end,
+                "far_steps": self.far_steps.copy()}
+
+    # -- checkpoints ----------------------------------------------------------------------------
+    _STATE_KEYS = ("t", "seq", "obj", "goal", "obj_start", "hand_dist_prev", "far_steps",
+                   "touched", "targets")
+
+    def state_dict(self) -> dict:
+        state = self.sim.state()
+        arrays = {k: getattr(self, k) for k in self._STATE_KEYS}
+        arrays.update(qpos=state.qpos, qvel=state.qvel)
+        return {"arrays": {k: torch.from_numpy(np.array(v)) for k, v in arrays.items()},
+                "tracker": self.tracker.state_dict()}
+
+    def load_state_dict(self, d: dict) -> None:
+        a = d["arrays"]
+        for key in self._STATE_KEYS:
+            getattr(self, key)[...] = np.asarray(a[key])
+        self.sim.reset(np.arange(self.num_envs), np.asarray(a["qpos"]), np.asarray(a["qvel"]))
+        self.sim.set_targets(self.targets)
+        self.tracker.load_state_dict(d["tracker"])
+        self._proprio = None
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.close()
+            self._pool = None
+
+
+def _yaw_quat(yaw: np.ndarray) -> np.ndarray:
+    yaw = np.asarray(yaw, dtype=np.float64)
+    z = np.zeros_like(yaw)
+    return np.stack([np.cos(yaw / 2), z, z, np.sin(yaw / 2)], axis=-1)

@@ -1,0 +1,127 @@
+"""The tabletop task's reward and termination terms (the paper's, after Omnigrasp), each a pure
+function of the step's context ``ctx`` returning [N].
+
+Context keys (N envs, hand axis [2] = L, R, J = 16 joints per hand: wrist + 15 finger bodies):
+
+  before, carry, after   [N] bool   the schedule's phase (``schedule.phase_masks``)
+  hand_used              [N, 2] bool  the hands the task asks for
+  hand_pos, pre_pos      [N, 2, J, 3] hand joints now / at the pre-grasp (world, m)
+  hand_quat, pre_quat    [N, 2, J, 4] their orientations (w, x, y, z)
+  hand_dist, hand_dist_prev  [N, 2]  mean joint distance to the pre-grasp now / a step ago (m)
+  obj_pos, target_pos    [N, 3]  object origin and the goal marker (world, m)
+  touch                  [N, 2] bool  the hand (wrist subtree) touches the object
+  eye, gaze              [N, 3]  head camera position and unit viewing direction (world)
+  head_z                 [N]     head height (m)
+  touched                [N] bool  the used hands have all held the object at some step
+  since_start            [N] int  steps since contact start (negative before it)
+  since_end              [N] int  steps since contact end (negative before it)
+  far_steps              [N] int  consecutive carrying steps with the object far from the marker
+
+Rewards (weights and parameters come from params.yaml; ``docs/tabletop.md`` has the equations):
+approach, pregrasp, object, release, look_at. Terminations: no_contact, late_contact,
+far_from_marker, fallen.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pdc.data import rotations as rot
+
+
+def _mean_used(values: np.ndarray, used: np.ndarray) -> np.ndarray:
+    """[N] mean of ``values`` [N, 2] over the used hands (0 where none is used)."""
+    n = used.sum(axis=1)
+    return np.where(n > 0, (values * used).sum(axis=1) / np.maximum(n, 1), 0.0)
+
+
+def hand_distance(hand_pos: np.ndarray, pre_pos: np.ndarray) -> np.ndarray:
+    """[N, 2] mean distance (m) of each hand's J joints to their pre-grasp positions."""
+    return np.linalg.norm(hand_pos - pre_pos, axis=-1).mean(axis=-1)
+
+
+def approach(ctx: dict, radius: float = 0.2) -> np.ndarray:
+    """Progress toward the pre-grasp, ``d_{t-1} - d_t`` (m per step), for each used hand still
+    farther than ``radius``; before contact start only."""
+    progress = ctx["hand_dist_prev"] - ctx["hand_dist"]
+    far = ctx["hand_dist"] > radius
+    return np.where(ctx["before"], _mean_used(progress * far, ctx["hand_used"]), 0.0)
+
+
+def pregrasp(ctx: dict, radius: float = 0.2, w_pos: float = 0.5, w_rot: float = 0.3,
+             k_pos: float = 100.0, k_rot: float = 100.0) -> np.ndarray:
+    """Within ``radius`` of the pre-grasp, before contact start, per used hand:
+    ``w_pos exp(-k_pos e_p) + w_rot exp(-k_rot e_r)`` with ``e_p`` the mean squared joint
+    position error (m^2) and ``e_r`` the mean squared joint rotation error (rad^2)."""
+    e_pos = (np.square(ctx["hand_pos"] - ctx["pre_pos"]).sum(-1)).mean(-1)  # [N, 2]
+    angle = rot.quat_to_axis_angle(rot.quat_mul(ctx["pre_quat"],
+                                                rot.quat_conj(ctx["hand_quat"])))
+    e_rot = np.square(np.linalg.norm(angle, axis=-1)).mean(-1)
+    value = w_pos * np.exp(-k_pos * e_pos) + w_rot * np.exp(-k_rot * e_rot)
+    near = ctx["hand_dist"] <= radius
+    return np.where(ctx["before"], _mean_used(value * near, ctx["hand_used"]), 0.0)
+
+
+def correct_touch(touch: np.ndarray, hand_used: np.ndarray) -> np.ndarray:
+    """[N] bool: every used hand touches the object (and at least one hand is used)."""
+    return (touch | ~hand_used).all(axis=1) & hand_used.any(axis=1)
+
+
+def object_(ctx: dict, k: float = 5.0) -> np.ndarray:
+    """``exp(-k |target - object|) x [the correct hand(s) in contact]`` while carrying."""
+    dist = np.linalg.norm(ctx["target_pos"] - ctx["obj_pos"], axis=-1)
+    held = correct_touch(ctx["touch"], ctx["hand_used"])
+    return np.where(ctx["carry"], np.exp(-k * dist) * held, 0.0)
+
+
+def release(ctx: dict) -> np.ndarray:
+    """``1 - [any hand in contact]`` after contact end."""
+    return np.where(ctx["after"], 1.0 - ctx["touch"].any(axis=1), 0.0)
+
+
+def look_at(ctx: dict) -> np.ndarray:
+    """``1 - sqrt(1 - gaze . e)``, e the unit vector from the eye to the object before contact
+    start and to the marker after: 1 looking straight at it, 0 at 90 degrees."""
+    target = np.where(ctx["before"][:, None], ctx["obj_pos"], ctx["target_pos"])
+    e = target - ctx["eye"]
+    e = e / np.maximum(np.linalg.norm(e, axis=-1, keepdims=True), 1e-9)
+    cos = np.clip((ctx["gaze"] * e).sum(-1), -1.0, 1.0)
+    return 1.0 - np.sqrt(1.0 - cos)
+
+
+REWARD_TERMS = {"approach": approach, "pregrasp": pregrasp, "object": object_,
+                "release": release, "look_at": look_at}
+
+
+# -- terminations: [N] bool ---------------------------------------------------------------------
+def no_contact(ctx: dict, grace_steps: int = 15) -> np.ndarray:
+    """The used hands have not held the object by ``grace_steps`` after contact start."""
+    return (ctx["since_start"] >= grace_steps) & ~ctx["touched"]
+
+
+def late_contact(ctx: dict, grace_steps: int = 15) -> np.ndarray:
+    """A hand still touches the object ``grace_steps`` after contact end."""
+    return (ctx["since_end"] >= grace_steps) & ctx["touch"].any(axis=1)
+
+
+def far_from_marker(ctx: dict, max_steps: int = 60) -> np.ndarray:
+    """The object has been farther than the limit from the marker for ``max_steps`` steps
+    in a row while carrying (the env counts ``far_steps``)."""
+    return ctx["far_steps"] > max_steps
+
+
+def fallen(ctx: dict, min_head_height: float = 0.6) -> np.ndarray:
+    return ctx["head_z"] < min_head_height
+
+
+TERMINATIONS = {"no_contact": no_contact, "late_contact": late_contact,
+                "far_from_marker": far_from_marker, "fallen": fallen}
+
+
+def terminations(config: dict[str, dict], ctx: dict) -> dict[str, np.ndarray]:
+    """Each configured termination's [N] bool (``config``: name -> parameters)."""
+    unknown = sorted(set(config) - set(TERMINATIONS))
+    if unknown:
+        raise ValueError(f"unknown termination(s) {', '.join(unknown)}; "
+                         f"known: {', '.join(sorted(TERMINATIONS))}")
+    return {name: TERMINATIONS[name](ctx, **params) for name, params in config.items()}

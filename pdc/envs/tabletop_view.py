@@ -1,0 +1,40 @@
+"""What the tabletop agent sees: its head camera(s) rendered for every env with the perception
+interface drawn in (target mask, goal arrow, hand squares). A visual policy's only task input."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pdc.vision.overlays import pad_ids
+from pdc.vision.render import RenderPool
+from pdc.vision.view import MODALITIES, agent_view, default_size
+
+
+def view_pool(env, modality: str, size: int | None = None, workers: int = 1) -> RenderPool:
+    """The env's render pool for ``modality`` at ``size`` pixels (created once, then reused;
+    a different modality or size replaces it)."""
+    if modality not in MODALITIES:
+        raise ValueError(f"unknown modality {modality!r}; choose one of {sorted(MODALITIES)}")
+    size = int(size or default_size[modality])
+    key = (modality, size)
+    if env._pool is None or getattr(env, "_pool_key", None) != key:
+        if env._pool is not None:
+            env._pool.close()
+        env._pool = RenderPool(env.scene.model, MODALITIES[modality], size, size,
+                               depth=modality == "rgbd", segmentation=True, workers=workers)
+        env._pool_key = key
+    return env._pool
+
+
+def render_agent_view(env, modality: str = "stereo", size: int | None = None,
+                      ids: np.ndarray | None = None) -> np.ndarray:
+    """uint8 images of envs ``ids`` (all when None): rgb [K, H, W, 3], rgbd [K, H, W, 4],
+    stereo [K, 2, H, W, 3] (``pdc.vision.view.agent_view``)."""
+    pool = view_pool(env, modality, size)
+    ids = np.arange(env.num_envs) if ids is None else np.asarray(ids)
+    qpos = env.sim.state().qpos[ids]
+    mocap = env.goal[ids][:, None, :]
+    out = pool.render(qpos, mocap_pos=mocap)
+    geoms = pad_ids([env.scene.obj_geoms[o] for o in env.obj[ids]], len(ids))
+    cmd = env.commands(ids)
+    return agent_view(out, geoms, cmd[:, 0], cmd[:, 1], modality)

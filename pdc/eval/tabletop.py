@@ -1,0 +1,68 @@
+"""Tabletop metrics (the paper's): success, E_pos, success by hand and per object, over a fixed
+number of episodes per env with a deterministic policy (definitions: ``envs/tabletop_episodes``).
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from typing import Callable
+
+import numpy as np
+import torch
+
+from pdc.envs.tabletop_episodes import HAND_GROUPS
+
+
+def _mean(values) -> float:
+    v = np.asarray([x for x in values if np.isfinite(x)], dtype=np.float64)
+    return float(v.mean()) if v.size else float("nan")
+
+
+def summarize(records: list[dict]) -> dict:
+    """Summary metrics of per-episode records (``EpisodeTracker.records``)."""
+    out = {"episodes": len(records),
+           "success_rate": _mean(r["success"] for r in records),
+           "pick_rate": _mean(r["picked"] for r in records),
+           "epos_mm": _mean(r["epos_mm"] for r in records),
+           "pregrasp_distance_m": _mean(r["pregrasp_distance_m"] for r in records),
+           "min_pregrasp_distance_m": _mean(r["min_pregrasp_distance_m"] for r in records)}
+    for g in HAND_GROUPS:
+        group = [r["success"] for r in records if r["hands"] == g]
+        out[f"success_{g}"] = _mean(group)
+        out[f"episodes_{g}"] = len(group)
+    per_object = defaultdict(list)
+    for r in records:
+        per_object[r["object"]].append(r)
+    out["per_object"] = {name: {"episodes": len(rs), "success_rate": _mean(r["success"] for r in rs),
+                                "epos_mm": _mean(r["epos_mm"] for r in rs)}
+                         for name, rs in sorted(per_object.items())}
+    return out
+
+
+def evaluate_tabletop(env, policy: Callable[[torch.Tensor], torch.Tensor], rounds: int = 2,
+                      seed: int = 0) -> dict:
+    """``rounds`` episodes per env (``rounds * num_envs`` in all) with ``policy`` (obs ->
+    actions, no noise) from a fixed seed: each round resets every env and records each env's
+    first finished episode, so short (failed) episodes are not over-counted. Returns
+    ``{"summary": ..., "episodes": [records]}``. The env's own generator is put back after."""
+    original = env.rng
+    env.rng = np.random.default_rng(seed)
+    tracker = env.tracker
+    kept: list[dict] = []
+    try:
+        for _ in range(rounds):
+            tracker.records = []
+            obs = env.reset()
+            seen = np.zeros(env.num_envs, bool)
+            while not seen.all():
+                with torch.no_grad():
+                    obs, *_ = env.step(policy(obs))
+                for r in tracker.records:
+                    if not seen[r["env"]]:
+                        seen[r["env"]] = True
+                        kept.append(r)
+                tracker.records = []
+    finally:
+        tracker.records = None
+        env.rng = original
+    return {"summary": summarize(kept), "episodes": kept}

@@ -1,0 +1,184 @@
+"""The ``train_oracle`` stage's work: the tabletop task from privileged state (the paper's
+Omnigrasp-style baseline), an MLP policy acting in the frozen PULSE-X latent space.
+
+Trains in the checkpoint folder (resumable), evaluates the deterministic policy on fixed seeds
+before (once) and after training, writes the model folder (weights, resolved config, git
+revision) and the metrics. ``make_tabletop_env`` is shared with the visual tabletop stage.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import logging
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from pdc.config import from_dict
+from pdc.data.motionlib import MotionLibrary
+from pdc.envs.latent import LatentActions
+from pdc.envs.tabletop import TabletopConfig, TabletopEnv
+from pdc.envs.tabletop_scene import build_tabletop_scene
+from pdc.eval.tabletop import evaluate_tabletop
+from pdc.io import write_json
+from pdc.models.mlp import MLPActorCritic
+from pdc.rl.checkpoint import atomic_write
+from pdc.rl.config import MLPConfig, PPOConfig, RunnerConfig
+from pdc.rl.runner import Runner
+from pdc.sim.cpu import CpuSimulator
+from pdc.train.resume import CheckpointMismatch, check_resumable
+from pdc.train.provenance import git_revision
+
+log = logging.getLogger(__name__)
+
+
+def _oracle_ppo() -> PPOConfig:
+    return PPOConfig(action_sigma=0.36, lr=2e-5, gamma=0.99, clip=0.2)
+
+
+@dataclass(frozen=True)
+class TrainOracleConfig:
+    """The ``train_oracle`` params section."""
+
+    seed: int = 0
+    num_envs: int = 16
+    num_threads: int = 0      # simulation threads; 0 = every CPU of this process
+    torch_threads: int = 1    # intra-op threads for the networks (0: torch's default)
+    substeps: int = 4         # physics steps (120 Hz) per policy step (30 Hz)
+    eval_rounds: int = 2      # evaluation episodes per env (before and after training)
+    eval_seed: int = 1
+    init_mean_pose: bool = True  # joint actions only: start the policy at a standing pose
+    env: TabletopConfig = field(default_factory=TabletopConfig)
+    model: MLPConfig = field(default_factory=MLPConfig)
+    ppo: PPOConfig = field(default_factory=_oracle_ppo)
+    runner: RunnerConfig = field(default_factory=RunnerConfig)
+
+
+@dataclass(frozen=True)
+class TabletopPaths:
+    """Inputs of a tabletop training stage (the scene, objects, pre-grasps, library, prior)."""
+
+    scene: Path
+    objects: Path
+    pregrasps: Path
+    motions: Path
+    prior: Path
+
+
+@dataclass(frozen=True)
+class OutputPaths:
+    checkpoints: Path  # persistent: checkpoints, TensorBoard events, history.csv
+    model_dir: Path
+    metrics: Path
+    plots: Path  # training curve CSV (DVC plots)
+
+
+def make_tabletop_env(env_cfg: TabletopConfig, num_envs: int, substeps: int, num_threads: int,
+                      seed: int, inputs: TabletopPaths) -> TabletopEnv:
+    """The tabletop env of ``env_cfg`` (its split's objects) over the CPU simulator."""
+    for path, stage in ((inputs.motions, "retarget"), (inputs.prior / "pulse.pt", "distill_prior")):
+        if not Path(path).is_file():
+            raise FileNotFoundError(f"{path}: missing (run `dvc repro {stage}`)")
+    scene = build_tabletop_scene(inputs.scene, inputs.objects, inputs.pregrasps, env_cfg.split)
+    library = MotionLibrary.load(inputs.motions)
+    latent = LatentActions.load(inputs.prior) if env_cfg.action_space == "latent" else None
+    sim = CpuSimulator(scene.model, num_envs, substeps=substeps, num_threads=num_threads or None)
+    cfg = dataclasses.replace(env_cfg, num_envs=num_envs)
+    return TabletopEnv(cfg, scene, library, sim, np.random.default_rng(seed), latent)
+
+
+def make_policy(cfg: TrainOracleConfig, obs_dim: int, act_dim: int) -> MLPActorCritic:
+    generator = torch.Generator().manual_seed(cfg.seed)
+    return MLPActorCritic.from_configs(obs_dim, act_dim, cfg.model, cfg.ppo, generator=generator)
+
+
+def deterministic(policy):
+    return lambda obs: policy.action_mean(obs)
+
+
+def train_oracle(cfg: TrainOracleConfig, inputs: TabletopPaths, out: OutputPaths) -> dict:
+    """Train (or resume), evaluate, write the model folder and metrics; return the metrics."""
+    torch.manual_seed(cfg.seed)
+    if cfg.torch_threads > 0:
+        torch.set_num_threads(cfg.torch_threads)
+    env = make_tabletop_env(cfg.env, cfg.num_envs, cfg.substeps, cfg.num_threads, cfg.seed,
+                            inputs)
+    policy = make_policy(cfg, env.obs_dim, env.act_dim)
+    if cfg.env.action_space == "joints" and cfg.init_mean_pose:
+        policy.set_action_bias(torch.from_numpy(env.mean_pose_action()).float())
+    out.checkpoints.mkdir(parents=True, exist_ok=True)
+    untrained_path = out.checkpoints / "untrained_metrics.json"
+    if not untrained_path.exists():  # measured once, before any training, for comparison
+        result = evaluate_tabletop(env, deterministic(policy), cfg.eval_rounds, cfg.eval_seed)
+        write_json(untrained_path, result["summary"])
+    resolved = {"train_oracle": dataclasses.asdict(cfg), "obs_dim": env.obs_dim,
+                "act_dim": env.act_dim, "objects": env.scene.grasps.objects,
+                "inputs": {k: str(v) for k, v in dataclasses.asdict(inputs).items()},
+                "revision": git_revision()}
+    check_resumable(out.checkpoints, cfg, "train_oracle")
+    try:
+        runner = Runner(env, policy, cfg.ppo, cfg.runner, out.checkpoints,
+                        log_dir=out.checkpoints / "tensorboard",
+                        history_path=out.checkpoints / "history.csv", config=resolved)
+    except (RuntimeError, KeyError, ValueError) as exc:
+        raise CheckpointMismatch(f"{out.checkpoints}: cannot resume from this checkpoint "
+                                 f"folder ({exc}); delete the folder to start over") from exc
+    if runner.resumed_from:
+        log.info("resumed from %s (iteration %d, %d samples)", runner.resumed_from,
+                 runner.iteration, runner.samples)
+    start = time.perf_counter()
+    runner.learn()
+    train_seconds = time.perf_counter() - start
+
+    policy.eval()
+    result = evaluate_tabletop(env, deterministic(policy), cfg.eval_rounds, cfg.eval_seed)
+    metrics = {**result["summary"], "untrained": json.loads(untrained_path.read_text()),
+               "iterations": runner.iteration, "samples": runner.samples,
+               "train_seconds_this_run": round(train_seconds, 1),
+               "unstable_resets": env.sim.num_unstable}
+    write_json(out.metrics, metrics)
+    save_policy(out.model_dir, policy, resolved, metrics, "tabletop state oracle",
+                "pdc.train.oracle.load_oracle")
+    write_json(out.model_dir / "eval_episodes.json", result["episodes"])
+    history = out.checkpoints / "history.csv"
+    if history.exists():
+        atomic_write(out.plots, lambda f: f.write(history.read_bytes()))
+    env.close()
+    env.sim.close()
+    return metrics
+
+
+def save_policy(folder: Path, policy: torch.nn.Module, resolved: dict, metrics: dict,
+                title: str, loader: str) -> None:
+    """``policy.pt`` (state dict), ``config.json``, ``revision.txt`` and a README."""
+    folder.mkdir(parents=True, exist_ok=True)
+    tmp = folder / ".policy.pt.tmp"
+    torch.save(policy.state_dict(), tmp)
+    tmp.replace(folder / "policy.pt")
+    write_json(folder / "config.json", resolved)
+    (folder / "revision.txt").write_text(resolved["revision"] + "\n")
+    (folder / "README.md").write_text(
+        f"# {title}\n\n"
+        f"- `policy.pt`: the policy's state dict (observation normaliser included); build it "
+        f"with `{loader}(folder)`.\n"
+        "- `config.json`: the resolved params section, obs/act sizes, objects, git revision.\n"
+        "- `eval_episodes.json`: every evaluation episode (deterministic policy, fixed seed).\n"
+        f"- success rate {metrics['success_rate']:.3f}, pre-grasp distance at contact start "
+        f"{metrics['pregrasp_distance_m']:.3f} m after {metrics['samples']} samples.\n")
+
+
+def load_oracle(folder: str | Path) -> tuple[MLPActorCritic, dict]:
+    """The trained state oracle and its resolved config, from a model folder."""
+    folder = Path(folder)
+    if not (folder / "policy.pt").is_file():
+        raise FileNotFoundError(f"{folder}: no policy.pt (run `dvc repro train_oracle`)")
+    resolved = json.loads((folder / "config.json").read_text())
+    cfg = from_dict(TrainOracleConfig, resolved["train_oracle"], f"{folder}/config.json")
+    policy = make_policy(cfg, resolved["obs_dim"], resolved["act_dim"])
+    policy.load_state_dict(torch.load(folder / "policy.pt", weights_only=True))
+    policy.eval()
+    return policy, resolved

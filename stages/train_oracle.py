@@ -1,0 +1,66 @@
+"""Stage `train_oracle`: the tabletop task from privileged state (the paper's Omnigrasp-style
+baseline), an MLP policy in the PULSE-X latent space, trained with PPO.
+
+    python stages/train_oracle.py [--scene DIR --objects DIR --pregrasps F --motions F
+                                   --prior DIR --checkpoints DIR --out DIR --metrics F
+                                   --plots F --params params.yaml]
+
+Resumable: run it again after an interruption and it continues from the newest checkpoint in
+--checkpoints (delete that folder to start over).
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+from pathlib import Path
+
+from pdc.config import load_section
+from pdc.train.oracle import OutputPaths, TabletopPaths, TrainOracleConfig, train_oracle
+from pdc.train.resume import CheckpointMismatch
+
+
+def add_input_flags(parser: argparse.ArgumentParser) -> None:
+    """The inputs every tabletop training stage reads (defaults: the dvc.yaml paths)."""
+    parser.add_argument("--scene", default="data/processed/kitchens/tabletop")
+    parser.add_argument("--objects", default="data/processed/objects")
+    parser.add_argument("--pregrasps", default="data/processed/pregrasps/pregrasps.npz")
+    parser.add_argument("--motions", default="data/processed/motions/motions.npz")
+    parser.add_argument("--prior", default="models/pulse_x", help="the PULSE-X model folder")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    add_input_flags(parser)
+    parser.add_argument("--checkpoints", default="checkpoints/tabletop_state",
+                        help="checkpoints, TensorBoard events and history (kept across runs)")
+    parser.add_argument("--out", default="models/tabletop_state", help="model folder")
+    parser.add_argument("--metrics", default="metrics/tabletop_state.json")
+    parser.add_argument("--plots", default="metrics/tabletop_state_train.csv")
+    parser.add_argument("--params", default="params.yaml")
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(message)s")
+    cfg = load_section(TrainOracleConfig, "train_oracle", args.params)
+    inputs = TabletopPaths(scene=Path(args.scene), objects=Path(args.objects),
+                           pregrasps=Path(args.pregrasps), motions=Path(args.motions),
+                           prior=Path(args.prior))
+    out = OutputPaths(checkpoints=Path(args.checkpoints), model_dir=Path(args.out),
+                      metrics=Path(args.metrics), plots=Path(args.plots))
+    try:
+        m = train_oracle(cfg, inputs, out)
+    except (FileNotFoundError, ValueError, CheckpointMismatch) as exc:
+        print(f"train_oracle: {exc}", file=sys.stderr)
+        return 1
+    u = m["untrained"]
+    print(f"train_oracle: {m['samples']} samples; success {m['success_rate']:.3f} "
+          f"(untrained {u['success_rate']:.3f}), pre-grasp distance at contact start "
+          f"{m['pregrasp_distance_m']:.3f} m (untrained {u['pregrasp_distance_m']:.3f}), "
+          f"closest {m['min_pregrasp_distance_m']:.3f} m (untrained "
+          f"{u['min_pregrasp_distance_m']:.3f}), E_pos {m['epos_mm']:.0f} mm")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

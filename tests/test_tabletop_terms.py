@@ -1,0 +1,139 @@
+"""Hand-computed numbers for the tabletop schedule, reward terms, terminations and episode
+results (pure functions; no simulation)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from pdc.envs import schedule as sch
+from pdc.envs import tabletop_terms as tt
+from pdc.envs.tabletop_episodes import EpisodeTracker, hand_group
+
+J = 16
+
+
+def _ctx(n=2, **over):
+    """A context of ``n`` envs: both hands at their pre-grasps, object at the target."""
+    ctx = {"before": np.ones(n, bool), "carry": np.zeros(n, bool), "after": np.zeros(n, bool),
+           "hand_used": np.array([[False, True]] * n),
+           "hand_pos": np.zeros((n, 2, J, 3)), "pre_pos": np.zeros((n, 2, J, 3)),
+           "hand_quat": np.tile([1.0, 0, 0, 0], (n, 2, J, 1)),
+           "pre_quat": np.tile([1.0, 0, 0, 0], (n, 2, J, 1)),
+           "hand_dist": np.zeros((n, 2)), "hand_dist_prev": np.zeros((n, 2)),
+           "obj_pos": np.zeros((n, 3)), "target_pos": np.zeros((n, 3)),
+           "touch": np.zeros((n, 2), bool), "eye": np.zeros((n, 3)),
+           "gaze": np.tile([1.0, 0, 0], (n, 1)), "head_z": np.full(n, 1.5),
+           "touched": np.zeros(n, bool), "since_start": np.full(n, -10),
+           "since_end": np.full(n, -70), "far_steps": np.zeros(n, np.int64)}
+    ctx.update(over)
+    return ctx
+
+
+def test_schedule_phases_and_commands():
+    step = np.array([0, 59, 60, 119, 120])
+    before, carry, after = sch.phase_masks(step, np.full(5, 60), np.full(5, 120))
+    assert before.tolist() == [True, True, False, False, False]
+    assert carry.tolist() == [False, False, True, True, False]
+    assert after.tolist() == [False, False, False, False, True]
+    used = np.array([[True, False]] * 5)
+    cmd = sch.hand_commands(step, np.full(5, 60), np.full(5, 120), used)
+    assert cmd[:, 0].tolist() == [sch.READY, sch.READY, sch.GRASP, sch.GRASP, sch.IDLE]
+    assert (cmd[:, 1] == sch.IDLE).all()
+    assert sch.one_hot_commands(cmd[:1]).tolist() == [[0, 1, 0, 1, 0, 0]]
+
+
+def test_future_contacts():
+    fut = sch.future_contacts(np.array([57]), np.array([60]), np.array([62]),
+                              np.array([[False, True]]), np.array([1, 2, 3, 4, 5, 6]))
+    # steps 58..63: holding at 60 and 61 only, right hand only
+    assert fut[0, :, 1].tolist() == [0, 0, 1, 1, 0, 0]
+    assert (fut[0, :, 0] == 0).all()
+
+
+def test_approach_progress_only_when_far_and_before_start():
+    ctx = _ctx(hand_dist=np.array([[0.0, 0.5], [0.0, 0.1]]),
+               hand_dist_prev=np.array([[0.0, 0.52], [0.0, 0.15]]))
+    # env 0: right hand 0.5 m away, came 2 cm closer; env 1: within 0.2 m -> no approach term
+    assert tt.approach(ctx, radius=0.2) == pytest.approx([0.02, 0.0])
+    ctx["before"][:] = False
+    assert tt.approach(ctx) == pytest.approx([0.0, 0.0])
+
+
+def test_pregrasp_exact_value():
+    hand = np.zeros((1, 2, J, 3))
+    hand[0, 1, :, 0] = 0.1  # every right-hand joint 10 cm off: e_p = 0.01 m^2
+    angle = 0.1  # every joint turned 0.1 rad about z: e_r = 0.01 rad^2
+    q = np.tile([np.cos(angle / 2), 0, 0, np.sin(angle / 2)], (1, 2, J, 1))
+    ctx = _ctx(1, hand_pos=hand, hand_quat=q, hand_dist=np.array([[0.0, 0.1]]))
+    want = 0.5 * np.exp(-100 * 0.01) + 0.3 * np.exp(-100 * 0.01)
+    assert tt.pregrasp(ctx) == pytest.approx([want])
+    ctx["hand_dist"] = np.array([[0.0, 0.3]])  # farther than the radius: no pre-grasp term
+    assert tt.pregrasp(ctx) == pytest.approx([0.0])
+
+
+def test_pregrasp_averages_used_hands():
+    hand = np.zeros((1, 2, J, 3))
+    hand[0, 0, :, 0] = 0.1
+    ctx = _ctx(1, hand_pos=hand, hand_used=np.array([[True, True]]),
+               hand_dist=np.array([[0.1, 0.0]]))
+    left = 0.5 * np.exp(-1.0) + 0.3
+    assert tt.pregrasp(ctx) == pytest.approx([(left + 0.8) / 2])
+
+
+def test_object_needs_the_correct_hand():
+    ctx = _ctx(2, carry=np.ones(2, bool), before=np.zeros(2, bool),
+               obj_pos=np.array([[0.0, 0, 0], [0.0, 0, 0]]),
+               target_pos=np.array([[0.2, 0, 0], [0.2, 0, 0]]),
+               touch=np.array([[False, True], [True, False]]))  # right used: env 1 wrong hand
+    assert tt.object_(ctx, k=5.0) == pytest.approx([np.exp(-1.0), 0.0])
+    ctx["carry"][:] = False
+    assert tt.object_(ctx) == pytest.approx([0.0, 0.0])
+
+
+def test_release_and_look_at():
+    ctx = _ctx(2, after=np.ones(2, bool), before=np.zeros(2, bool),
+               touch=np.array([[False, False], [True, False]]))
+    assert tt.release(ctx) == pytest.approx([1.0, 0.0])
+    # look-at: gaze +x; target straight ahead -> 1; at 90 degrees -> 0; behind -> 1 - sqrt(2)
+    ctx = _ctx(3, obj_pos=np.array([[2.0, 0, 0], [0, 3.0, 0], [-1.0, 0, 0]]))
+    assert tt.look_at(ctx) == pytest.approx([1.0, 0.0, 1 - np.sqrt(2)])
+    # after contact start it looks at the marker, not the object
+    ctx = _ctx(1, before=np.zeros(1, bool), obj_pos=np.array([[0, 1.0, 0]]),
+               target_pos=np.array([[1.0, 0, 0]]))
+    assert tt.look_at(ctx) == pytest.approx([1.0])
+
+
+def test_terminations():
+    ctx = _ctx(3, since_start=np.array([14, 15, 15]), touched=np.array([False, False, True]))
+    assert tt.no_contact(ctx, grace_steps=15).tolist() == [False, True, False]
+    ctx = _ctx(2, since_end=np.array([15, 15]), touch=np.array([[True, False], [False, False]]))
+    assert tt.late_contact(ctx, grace_steps=15).tolist() == [True, False]
+    ctx = _ctx(2, far_steps=np.array([60, 61]), head_z=np.array([0.5, 1.0]))
+    assert tt.far_from_marker(ctx, max_steps=60).tolist() == [False, True]
+    assert tt.fallen(ctx, min_head_height=0.6).tolist() == [True, False]
+    with pytest.raises(ValueError, match="unknown termination"):
+        tt.terminations({"nope": {}}, ctx)
+
+
+def test_episode_success_and_epos():
+    tr = EpisodeTracker(2)
+    tr.start(np.arange(2), np.array([0.8, 0.8]))
+    used = np.array([[False, True], [True, True]])
+    # env 0: picked (right hand, lifted 10 cm) 0.1 m from the marker, later released
+    carry = _ctx(2, before=np.zeros(2, bool), carry=np.ones(2, bool), hand_used=used,
+                 obj_pos=np.array([[0, 0, 0.9], [0, 0, 0.8]]),
+                 target_pos=np.array([[0.1, 0, 0.9], [0, 0, 1.2]]),
+                 touch=np.array([[False, True], [True, True]]))
+    tr.update(carry, np.array([60, 60]), 60, 120, 0.05, 0.25)
+    tr.update(carry, np.array([61, 61]), 60, 120, 0.05, 0.25)
+    end = _ctx(2, before=np.zeros(2, bool), after=np.ones(2, bool), hand_used=used,
+               touch=np.zeros((2, 2), bool))
+    tr.update(end, np.array([150, 150]), 60, 120, 0.05, 0.25)
+    out = tr.finish(np.arange(2), np.array([True, True]), used)
+    assert out["success"].tolist() == [1.0, 0.0]  # env 1 never lifted it
+    assert out["epos_mm"][0] == pytest.approx(100.0)
+    assert torch.isnan(out["epos_mm"][1])
+    assert out["success_right"][0] == 1.0 and torch.isnan(out["success_left"]).all()
+    assert hand_group(used).tolist() == ["right", "both"]
