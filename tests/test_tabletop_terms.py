@@ -137,3 +137,21 @@ def test_episode_success_and_epos():
     assert torch.isnan(out["epos_mm"][1])
     assert out["success_right"][0] == 1.0 and torch.isnan(out["success_left"]).all()
     assert hand_group(used).tolist() == ["right", "both"]
+
+
+def test_metrics_json_is_strict(tmp_path):
+    """An undefined metric (E_pos with no pick-up, a hand group with no episode) is written as
+    null, not NaN, so DVC and strict JSON readers accept the file."""
+    import json
+
+    from pdc.eval.tabletop import summarize
+    from pdc.io import write_json
+    record = {"success": 0.0, "picked": 0.0, "epos_mm": float("nan"), "hands": "right",
+              "pregrasp_distance_m": 0.4, "min_pregrasp_distance_m": 0.3, "object": "cube"}
+    summary = summarize([record])
+    assert summary["success_right"] == 0.0 and np.isnan(summary["success_left"])
+    write_json(tmp_path / "m.json", summary)
+    text = (tmp_path / "m.json").read_text()
+    assert "NaN" not in text
+    back = json.loads(text)
+    assert back["epos_mm"] is None and back["per_object"]["cube"]["episodes"] == 1
