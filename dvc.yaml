@@ -103,6 +103,7 @@ stages:
       - stages/train_imitator.py
       - pdc/train/imitator.py
       - pdc/train/resume.py
+      - pdc/train/policy_io.py
       - pdc/train/provenance.py
       - pdc/envs/imitation.py
       - pdc/envs/imitation_terms.py
@@ -155,6 +156,7 @@ stages:
       - pdc/train/prior.py
       - pdc/train/imitator.py
       - pdc/train/resume.py
+      - pdc/train/policy_io.py
       - pdc/train/provenance.py
       - pdc/envs/latent.py
       - pdc/envs/imitation.py
@@ -204,6 +206,7 @@ stages:
       - stages/train_oracle.py
       - pdc/train/oracle.py
       - pdc/train/resume.py
+      - pdc/train/policy_io.py
       - pdc/train/provenance.py
       - pdc/envs/tabletop.py
       - pdc/envs/tabletop_scene.py

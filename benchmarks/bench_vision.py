@@ -18,7 +18,6 @@ import json
 import os
 import time
 import warnings
-from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -26,13 +25,6 @@ import torch  # noqa: E402
 
 from pdc.envs.tabletop import TabletopConfig  # noqa: E402
 from pdc.train.oracle import TabletopPaths, make_tabletop_env  # noqa: E402
-
-INPUTS = TabletopPaths(scene=Path("data/processed/kitchens/tabletop"),
-                       objects=Path("data/processed/objects"),
-                       pregrasps=Path("data/processed/pregrasps/pregrasps.npz"),
-                       motions=Path("data/processed/motions/motions.npz"),
-                       prior=Path("models/pulse_x"))
-
 
 def rate(fn, steps: int, num_envs: int) -> float:
     """Env-steps (samples) per second of ``fn`` called ``steps`` times after one warm-up."""
@@ -44,7 +36,7 @@ def rate(fn, steps: int, num_envs: int) -> float:
 
 
 def measure(num_envs: int, steps: int, modality: str, size: int) -> dict:
-    env = make_tabletop_env(TabletopConfig(), num_envs, 4, 0, 0, INPUTS)
+    env = make_tabletop_env(TabletopConfig(), num_envs, 4, 0, 0, TabletopPaths.mini())
     env.reset()
     zero = torch.zeros(num_envs, env.act_dim)
 

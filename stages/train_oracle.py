@@ -23,12 +23,12 @@ from pdc.train.resume import CheckpointMismatch
 
 def add_input_flags(parser: argparse.ArgumentParser) -> None:
     """The inputs every tabletop training stage reads (defaults: the dvc.yaml paths)."""
-    parser.add_argument("--scene", default="data/processed/kitchens/tabletop")
-    parser.add_argument("--objects", default="data/processed/objects")
-    parser.add_argument("--pregrasps", default="data/processed/pregrasps/pregrasps.npz")
-    parser.add_argument("--motions", default="data/processed/motions/motions.npz")
-    parser.add_argument("--prior", default="models/pulse_x", help="the PULSE-X model folder")
-
+    d = TabletopPaths.mini()
+    parser.add_argument("--scene", default=str(d.scene))
+    parser.add_argument("--objects", default=str(d.objects))
+    parser.add_argument("--pregrasps", default=str(d.pregrasps))
+    parser.add_argument("--motions", default=str(d.motions))
+    parser.add_argument("--prior", default=str(d.prior), help="the PULSE-X model folder")
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__,

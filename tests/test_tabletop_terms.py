@@ -126,11 +126,11 @@ def test_episode_success_and_epos():
                  obj_pos=np.array([[0, 0, 0.9], [0, 0, 0.8]]),
                  target_pos=np.array([[0.1, 0, 0.9], [0, 0, 1.2]]),
                  touch=np.array([[False, True], [True, True]]))
-    tr.update(carry, np.array([60, 60]), 60, 120, 0.05, 0.25)
-    tr.update(carry, np.array([61, 61]), 60, 120, 0.05, 0.25)
+    tr.update(carry, np.array([60, 60]), 60, 0.05, 0.25)
+    tr.update(carry, np.array([61, 61]), 60, 0.05, 0.25)
     end = _ctx(2, before=np.zeros(2, bool), after=np.ones(2, bool), hand_used=used,
                touch=np.zeros((2, 2), bool))
-    tr.update(end, np.array([150, 150]), 60, 120, 0.05, 0.25)
+    tr.update(end, np.array([150, 150]), 60, 0.05, 0.25)
     out = tr.finish(np.arange(2), np.array([True, True]), used)
     assert out["success"].tolist() == [1.0, 0.0]  # env 1 never lifted it
     assert out["epos_mm"][0] == pytest.approx(100.0)

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import json
 import xml.etree.ElementTree as ET
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import mujoco
@@ -67,6 +67,7 @@ class ObjectAsset:
     name: str
     folder: Path
     info: dict
+    _cache: dict = field(default_factory=dict, repr=False, compare=False)
 
     @property
     def xml(self) -> Path:
@@ -79,10 +80,15 @@ class ObjectAsset:
         return ObjectAsset(info["name"], folder, info)
 
     def hull_points(self) -> np.ndarray:
-        """[N, 3] vertices of all collision hulls (object frame)."""
-        import trimesh
-        return np.concatenate([trimesh.load(self.folder / f, force="mesh").vertices
-                               for f in self.info["hull_files"]])
+        """[N, 3] vertices of all collision hulls (object frame), read from disk once per
+        asset (read-only: a task's resets ask for it every episode)."""
+        if "hull_points" not in self._cache:
+            import trimesh
+            pts = np.concatenate([trimesh.load(self.folder / f, force="mesh").vertices
+                                  for f in self.info["hull_files"]])
+            pts.flags.writeable = False
+            self._cache["hull_points"] = pts
+        return self._cache["hull_points"]
 
     def rest_height(self, quat: np.ndarray = (1.0, 0.0, 0.0, 0.0)) -> float:
         """Height of the object's origin above a flat support it rests on with orientation

@@ -34,12 +34,11 @@ from pdc.data.retarget import to_humanoid_axes
 from pdc.humanoid import kinematics as kin
 from pdc.humanoid import skeleton as sk
 
-SIDES = ("L", "R")
+SIDES = sk.SIDES
 MOVE_TOL = 0.005  # m: the object has moved once a bounding-box corner is this far from frame 0
 # wrist first, then the 15 finger bodies in skeleton order
-HAND_BODIES = {s: (f"{s}_Wrist",) + (sk.HAND_BODIES_L if s == "L" else sk.HAND_BODIES_R)
-               for s in SIDES}
-HAND_BODY_INDEX = {s: np.array([sk.BODY_NAMES.index(n) for n in HAND_BODIES[s]]) for s in SIDES}
+HAND_BODIES = sk.HAND_WITH_WRIST
+HAND_BODY_INDEX = sk.HAND_WITH_WRIST_IDS
 FINGER_DOF_INDEX = {s: np.concatenate([np.arange(3 * (b - 1), 3 * b)
                                        for b in HAND_BODY_INDEX[s][1:]]) for s in SIDES}
 FINGER_DOF_NAMES = {s: tuple(f"{sk.BODY_NAMES[b]}_{a}" for b in HAND_BODY_INDEX[s][1:]

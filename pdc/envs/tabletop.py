@@ -37,6 +37,7 @@ from pdc.envs.tabletop_scene import TabletopScene
 from pdc.envs.terms import TermConfig, combine
 from pdc.humanoid import skeleton as sk
 from pdc.sim.base import Simulator
+from pdc.sim.frames import free_qvel_from_world
 
 HEAD = sk.BODY_NAMES.index("Head")
 FUTURE_STEPS = 10  # the oracle's future contact schedule: 10 points ...
@@ -115,8 +116,9 @@ class TabletopEnv:
         self.action_scale = scale * 0.5 * (hi - lo)
         self.act_dim = latent.latent_dim if cfg.action_space == "latent" else sim.nu
         self._starts = self._standing_frames(library)
-        self._eye_gaze_local()
-        m = scene.model
+        cam = scene.model.camera("head_cam")  # its position and view axis (-z), Head frame
+        self.eye_local = cam.pos.copy()
+        self.gaze_local = rot.quat_rotate(cam.quat.copy(), np.array([0.0, 0.0, -1.0]))
         self.hq, self.hv = sim.humanoid_qpos_slice, sim.humanoid_qvel_slice
         # per-env episode state
         self.t = np.zeros(n, np.int64)
@@ -128,10 +130,11 @@ class TabletopEnv:
         self.far_steps = np.zeros(n, np.int64)
         self.touched = np.zeros(n, bool)
         self.targets = np.zeros((n, sim.nu))
-        self.qpos0 = m.qpos0.copy()
+        self.qpos0 = scene.model.qpos0.copy()
         self.tracker = EpisodeTracker(n)
         self.auto_reset = True
-        self._pool = None
+        self._pool = None  # the render pool of render_view, and its (modality, size)
+        self._pool_key: tuple | None = None
         self._proprio: torch.Tensor | None = None
         self.obs_dim = int(self.observe().shape[1])
 
@@ -145,17 +148,9 @@ class TabletopEnv:
         keys = ("root_pos", "root_quat", "dof_pos", "dof_vel", "body_vel", "body_angvel")
         return {k: f[k][ids].astype(np.float64) for k in keys}
 
-    def _eye_gaze_local(self) -> None:
-        """The head camera's position and viewing direction (its -z) in the Head body frame."""
-        m = self.scene.model
-        cam = m.camera("head_cam")
-        self.eye_local = cam.pos.copy()
-        self.gaze_local = rot.quat_rotate(cam.quat.copy(), np.array([0.0, 0.0, -1.0]))
-
     # -- resets ------------------------------------------------------------------------------
-    def _reset_envs(self, ids: np.ndarray) -> None:
-        if ids.size == 0:
-            return
+    def _reset_envs(self, ids: np.ndarray):
+        """Start new episodes in envs ``ids``; returns their ``SimState`` rows."""
         k, rng, cfg, sc = ids.size, self.rng, self.cfg, self.scene
         g = sc.grasps
         # object, then one of its pre-grasps: objects equally often
@@ -173,14 +168,14 @@ class TabletopEnv:
         qpos = np.tile(self.qpos0, (k, 1))
         qvel = np.zeros((k, self.sim.nv))
         qpos[:, self.hq] = np.concatenate([root_pos, root_quat, s["dof_pos"][f]], axis=1)
-        ang_b = rot.quat_rotate(rot.quat_conj(s["root_quat"][f]), s["body_angvel"][f, 0])
-        qvel[:, self.hv] = np.concatenate([rot.quat_rotate(turn, s["body_vel"][f, 0]), ang_b,
-                                           s["dof_vel"][f]], axis=1)
+        root_qvel = free_qvel_from_world(root_quat, rot.quat_rotate(turn, s["body_vel"][f, 0]),
+                                         rot.quat_rotate(turn, s["body_angvel"][f, 0]))
+        qvel[:, self.hv] = np.concatenate([root_qvel, s["dof_vel"][f]], axis=1)
         # the object on the table, its pre-grasp turned toward the humanoid
-        lo = sc.placement_min
-        hi = np.array([lo[0] + cfg.object_depth, cfg.object_half_width])
-        xy = rng.uniform(lo, np.minimum(hi, sc.placement_max), size=(k, 2))
-        xy[:, 1] = np.clip(xy[:, 1], max(-cfg.object_half_width, lo[1]), sc.placement_max[1])
+        (x0, y0), (x1, y1) = sc.placement_min, sc.placement_max
+        xy = rng.uniform([x0, y0], [min(x1, x0 + cfg.object_depth),
+                                    min(y1, cfg.object_half_width)], size=(k, 2))
+        xy[:, 1] = np.maximum(xy[:, 1], -cfg.object_half_width)
         quat = self._facing_quat(seq, rng.uniform(-cfg.object_yaw_noise, cfg.object_yaw_noise,
                                                   size=k))
         for i in range(k):
@@ -199,6 +194,7 @@ class TabletopEnv:
         state = self.sim.state().rows(ids)
         self.hand_dist_prev[ids] = tt.hand_distance(*self._hand_and_pregrasp(state, ids)[::2])
         self.tracker.start(ids, self.obj_start[ids, 2])
+        return state
 
     def _facing_quat(self, seq: np.ndarray, noise: np.ndarray) -> np.ndarray:
         """[K, 4] GRAB resting orientations turned about z so the used wrists' mean offset from
@@ -225,9 +221,10 @@ class TabletopEnv:
         return self.observe()
 
     # -- state pieces --------------------------------------------------------------------------
+    # ``ids``: the envs whose ``state`` rows are given (None: all of them)
     def _object_pose(self, state, ids=None) -> tuple[np.ndarray, np.ndarray]:
         """Positions [K, 3] and orientations [K, 4] of each env's object."""
-        obj = self.obj if ids is None else self.obj[ids]
+        obj = self.obj[_rows(ids)]
         adr = self.scene.obj_qpos[obj][:, None] + np.arange(7)
         q = state.qpos[np.arange(len(obj))[:, None], adr]
         return q[:, :3], q[:, 3:]
@@ -235,7 +232,7 @@ class TabletopEnv:
     def _hand_and_pregrasp(self, state, ids=None):
         """(hand_pos [K, 2, 16, 3], hand_quat, pre_pos, pre_quat) world; the pre-grasp moves
         with the object."""
-        seq = self.seq if ids is None else self.seq[ids]
+        seq = self.seq[_rows(ids)]
         g, hb = self.scene.grasps, self.scene.hand_body_index
         pos, quat = self._object_pose(state, ids)
         hand_pos, hand_quat = state.body_pos[:, hb], state.body_quat[:, hb]
@@ -246,7 +243,7 @@ class TabletopEnv:
         return hand_pos, hand_quat, pre_pos, pre_quat
 
     def _touch(self, state, ids=None) -> np.ndarray:
-        obj = self.obj if ids is None else self.obj[ids]
+        obj = self.obj[_rows(ids)]
         adr = self.scene.touch_adr[obj]  # [K, 2]
         return state.sensordata[np.arange(len(obj))[:, None], adr] > 0
 
@@ -258,8 +255,7 @@ class TabletopEnv:
 
     def commands(self, ids=None) -> np.ndarray:
         """[K, 2] hand commands (IDLE / READY / GRASP) now."""
-        t = self.t if ids is None else self.t[ids]
-        used = self.scene.grasps.hand_used[self.seq if ids is None else self.seq[ids]]
+        t, used = self.t[_rows(ids)], self.scene.grasps.hand_used[self.seq[_rows(ids)]]
         k = len(t)
         return sch.hand_commands(t, np.full(k, self.contact_start), np.full(k, self.contact_end),
                                  used)
@@ -267,10 +263,8 @@ class TabletopEnv:
     # -- observations --------------------------------------------------------------------------
     def privileged(self, state, ids=None) -> np.ndarray:
         """[K, 553] the oracle's task state, heading frame, relative to the root."""
-        t = self.t if ids is None else self.t[ids]
-        obj = self.obj if ids is None else self.obj[ids]
-        seq = self.seq if ids is None else self.seq[ids]
-        goal = self.goal if ids is None else self.goal[ids]
+        rows = _rows(ids)
+        t, obj, seq, goal = self.t[rows], self.obj[rows], self.seq[rows], self.goal[rows]
         k = len(t)
         root = state.body_pos[:, 0]
         q_inv = heading_inverse(state.body_quat[:, 0])
@@ -293,7 +287,7 @@ class TabletopEnv:
     def observe(self) -> torch.Tensor:
         groups = self.observation_groups()
         self._proprio = groups["proprio"]
-        return torch.cat([groups["proprio"], groups["privileged"]], dim=1)
+        return _state_obs(groups)
 
     def render_view(self, modality: str = "stereo", size: int | None = None) -> np.ndarray:
         """The agent's view with every overlay (``pdc.vision.view.agent_view``), uint8."""
@@ -327,37 +321,43 @@ class TabletopEnv:
         ctx = self._context(state)
         reward, parts = combine(tt.REWARD_TERMS, self.reward_cfg, ctx)
         ends = tt.terminations(self.term_cfg, ctx)
-        terminated = unstable.copy()
-        for v in ends.values():
-            terminated |= v
+        terminated = np.logical_or.reduce([unstable, *ends.values()])
         truncated = ~terminated & (self.t >= self.episode_steps)
         self.hand_dist_prev = ctx["hand_dist"]
-        self.tracker.update(ctx, self.t, self.contact_start, self.contact_end,
-                            self.cfg.lift_height, self.cfg.success_distance)
+        self.tracker.update(ctx, self.t, self.contact_start, self.cfg.lift_height,
+                            self.cfg.success_distance)
         groups = self.observation_groups(state)
-        obs = torch.cat([groups["proprio"], groups["privileged"]], dim=1)
+        obs = _state_obs(groups)
         info = {"reward_terms": {k: torch.from_numpy(v.astype(np.float32))
                                  for k, v in parts.items()},
                 "metrics": {"unstable": float(unstable.sum()),
                             **{f"end_{k}": float(v.mean()) for k, v in ends.items()},
-                            "hand_pregrasp_distance_m": float(
-                                tt._mean_used(ctx["hand_dist"], ctx["hand_used"])[
-                                    ctx["before"]].mean()) if ctx["before"].any() else 0.0},
+                            "hand_pregrasp_distance_m": self._approach_distance(ctx)},
                 "final_obs": obs.clone()}
         done = np.flatnonzero(terminated | truncated)
         names = np.asarray(self.scene.grasps.objects)[self.obj[done]]
         info["episode_metrics"] = self.tracker.finish(
             done, truncated[done], self.scene.grasps.hand_used[self.seq[done]], names)
         if done.size and self.auto_reset:
-            self._reset_envs(done)
-            fresh = self.observation_groups(self.sim.state().rows(done), done)
+            fresh = self.observation_groups(self._reset_envs(done), done)
             groups["proprio"][done] = fresh["proprio"]
-            obs[done] = torch.cat([fresh["proprio"], fresh["privileged"]], dim=1)
+            obs[done] = _state_obs(fresh)
         self._proprio = groups["proprio"]
         return (obs, torch.from_numpy(reward.astype(np.float32)), torch.from_numpy(terminated),
                 torch.from_numpy(truncated), info)
 
+    @staticmethod
+    def _approach_distance(ctx: dict) -> float:
+        """Mean used-hand distance to the pre-grasp over the envs still approaching (0 if
+        none is)."""
+        before = ctx["before"]
+        if not before.any():
+            return 0.0
+        return float(tt.mean_used(ctx["hand_dist"], ctx["hand_used"])[before].mean())
+
     def _context(self, state) -> dict:
+        """The reward / termination context of this step (``tabletop_terms``); also advances
+        the per-episode counters it reads (``touched``, ``far_steps``), so call it once a step."""
         hand_pos, hand_quat, pre_pos, pre_quat = self._hand_and_pregrasp(state)
         before, carry, after = sch.phase_masks(self.t, self.contact_start, self.contact_end)
         obj_pos, _ = self._object_pose(state)
@@ -401,6 +401,16 @@ class TabletopEnv:
         if self._pool is not None:
             self._pool.close()
             self._pool = None
+
+
+def _state_obs(groups: dict[str, torch.Tensor]) -> torch.Tensor:
+    """The oracle's observation: ``concat(proprio, privileged)``."""
+    return torch.cat([groups["proprio"], groups["privileged"]], dim=1)
+
+
+def _rows(ids):
+    """Index of the env rows ``ids`` (None: every env, as a view)."""
+    return slice(None) if ids is None else ids
 
 
 def _yaw_quat(yaw: np.ndarray) -> np.ndarray:

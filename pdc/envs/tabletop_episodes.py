@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from pdc.envs.tabletop_terms import _mean_used, correct_touch
+from pdc.envs.tabletop_terms import correct_touch, mean_used
 
 HAND_GROUPS = ("left", "right", "both")
 
@@ -48,8 +48,8 @@ class EpisodeTracker:
         self.pregrasp_dist[ids] = np.nan
         self.min_pregrasp_dist[ids] = np.inf
 
-    def update(self, ctx: dict, t: np.ndarray, contact_start: int, contact_end: int,
-               lift_height: float, success_distance: float) -> None:
+    def update(self, ctx: dict, t: np.ndarray, contact_start: int, lift_height: float,
+               success_distance: float) -> None:
         carry, used = ctx["carry"], ctx["hand_used"]
         held = correct_touch(ctx["touch"], used)
         lifted = ctx["obj_pos"][:, 2] - self.start_z > lift_height
@@ -59,7 +59,7 @@ class EpisodeTracker:
         self.epos_sum += np.where(track, dist, 0.0)
         self.epos_n += track
         self.reached |= track & (dist < success_distance)
-        hand = _mean_used(ctx["hand_dist"], used)
+        hand = mean_used(ctx["hand_dist"], used)
         self.min_pregrasp_dist = np.where(ctx["before"], np.minimum(self.min_pregrasp_dist,
                                                                     hand), self.min_pregrasp_dist)
         at_start = (t == contact_start) | (ctx["before"] & np.isnan(self.pregrasp_dist))

@@ -25,12 +25,8 @@ from pdc.vision.overlays import add_goal_marker
 
 PARK_X, PARK_SPACING = -3.0, 0.6  # m: parked objects stand in a row at x = -3 (behind spawns)
 _FOUND = 1  # mjSENS_CONTACT intprm[0]: data = found (number of matching contacts)
-SIDES = ("L", "R")  # hand axes, as in pregrasps.npz
-# each hand's wrist, then its 15 finger bodies (skeleton order): pregrasps.npz's hand_body_names
-HAND_BODY_INDEX = np.array([[sk.BODY_NAMES.index(f"{s}_Wrist")]
-                            + [sk.BODY_NAMES.index(b) for b in
-                               (sk.HAND_BODIES_L if s == "L" else sk.HAND_BODIES_R)]
-                            for s in SIDES])
+SIDES = sk.SIDES
+HAND_BODY_INDEX = np.stack([sk.HAND_WITH_WRIST_IDS[s] for s in SIDES])  # [2, 16]
 
 
 @dataclass

@@ -29,7 +29,7 @@ import numpy as np
 from pdc.data import rotations as rot
 
 
-def _mean_used(values: np.ndarray, used: np.ndarray) -> np.ndarray:
+def mean_used(values: np.ndarray, used: np.ndarray) -> np.ndarray:
     """[N] mean of ``values`` [N, 2] over the used hands (0 where none is used)."""
     n = used.sum(axis=1)
     return np.where(n > 0, (values * used).sum(axis=1) / np.maximum(n, 1), 0.0)
@@ -45,7 +45,7 @@ def approach(ctx: dict, radius: float = 0.2) -> np.ndarray:
     farther than ``radius``; before contact start only."""
     progress = ctx["hand_dist_prev"] - ctx["hand_dist"]
     far = ctx["hand_dist"] > radius
-    return np.where(ctx["before"], _mean_used(progress * far, ctx["hand_used"]), 0.0)
+    return np.where(ctx["before"], mean_used(progress * far, ctx["hand_used"]), 0.0)
 
 
 def pregrasp(ctx: dict, radius: float = 0.2, w_pos: float = 0.5, w_rot: float = 0.3,
@@ -59,7 +59,7 @@ def pregrasp(ctx: dict, radius: float = 0.2, w_pos: float = 0.5, w_rot: float = 
     e_rot = np.square(np.linalg.norm(angle, axis=-1)).mean(-1)
     value = w_pos * np.exp(-k_pos * e_pos) + w_rot * np.exp(-k_rot * e_rot)
     near = ctx["hand_dist"] <= radius
-    return np.where(ctx["before"], _mean_used(value * near, ctx["hand_used"]), 0.0)
+    return np.where(ctx["before"], mean_used(value * near, ctx["hand_used"]), 0.0)
 
 
 def correct_touch(touch: np.ndarray, hand_used: np.ndarray) -> np.ndarray:

@@ -17,7 +17,7 @@ def view_pool(env, modality: str, size: int | None = None, workers: int = 1) -> 
         raise ValueError(f"unknown modality {modality!r}; choose one of {sorted(MODALITIES)}")
     size = int(size or default_size[modality])
     key = (modality, size)
-    if env._pool is None or getattr(env, "_pool_key", None) != key:
+    if env._pool is None or env._pool_key != key:
         if env._pool is not None:
             env._pool.close()
         env._pool = RenderPool(env.scene.model, MODALITIES[modality], size, size,

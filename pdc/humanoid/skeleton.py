@@ -75,6 +75,11 @@ SMPLH_JOINT_INDEX = np.array([_smpl_index(n, 22, 37) for n in BODY_NAMES])
 HAND_BODIES_L = tuple(n for n in BODY_NAMES if n.startswith("L_") and n[2:] in _HAND_ORDER)
 HAND_BODIES_R = tuple(n for n in BODY_NAMES if n.startswith("R_") and n[2:] in _HAND_ORDER)
 HAND_BODY_IDS = np.array([BODY_NAMES.index(n) for n in HAND_BODIES_L + HAND_BODIES_R])  # 30
+SIDES = ("L", "R")  # the hand axis of every [..., 2, ...] hand array
+# each hand as 16 bodies: its wrist, then its 15 finger bodies in skeleton order
+HAND_WITH_WRIST = {"L": ("L_Wrist",) + HAND_BODIES_L, "R": ("R_Wrist",) + HAND_BODIES_R}
+HAND_WITH_WRIST_IDS = {s: np.array([BODY_NAMES.index(n) for n in HAND_WITH_WRIST[s]])
+                       for s in SIDES}
 
 # x forward, y left, z up  <-  x left, y up, z forward
 SMPL_TO_HUMANOID = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])

@@ -17,17 +17,16 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from pdc.config import from_dict
 from pdc.data.motionlib import MotionLibrary
 from pdc.envs.imitation import ImitationConfig, ImitationEnv
 from pdc.eval.imitation import evaluate_imitation
 from pdc.humanoid.builder import HumanoidConfig, build_model
 from pdc.io import write_json
 from pdc.models.mlp import MLPActorCritic
-from pdc.rl.checkpoint import atomic_write
 from pdc.rl.config import MLPConfig, PPOConfig, RunnerConfig
 from pdc.rl.runner import Runner
 from pdc.sim.cpu import CpuSimulator
+from pdc.train.policy_io import copy_history, load_policy, save_policy
 from pdc.train.provenance import git_revision
 from pdc.train.resume import CheckpointMismatch, check_resumable  # noqa: F401 (re-exported)
 
@@ -121,42 +120,23 @@ def train_imitator(cfg: TrainImitatorConfig, paths: ImitatorPaths) -> dict:
     write_json(paths.metrics, metrics)
     save_model(paths.model_dir, policy, resolved, metrics)
     write_json(paths.model_dir / "eval_per_clip.json", result["per_clip"])
-    _copy_history(paths.checkpoints / "history.csv", paths.plots)
+    copy_history(paths.checkpoints / "history.csv", paths.plots)
     env.sim.close()
     return metrics
 
 
 def save_model(folder: Path, policy: MLPActorCritic, resolved: dict, metrics: dict) -> None:
-    folder.mkdir(parents=True, exist_ok=True)
-    tmp = folder / ".policy.pt.tmp"
-    torch.save(policy.state_dict(), tmp)
-    tmp.replace(folder / "policy.pt")
-    write_json(folder / "config.json", resolved)
-    (folder / "revision.txt").write_text(resolved["revision"] + "\n")
-    (folder / "README.md").write_text(
-        "# PHC-X motion imitator\n\n"
-        "- `policy.pt`: `pdc.models.mlp.MLPActorCritic` state dict (observation normaliser "
-        "included); build it with `pdc.train.imitator.load_imitator(folder)`.\n"
-        "- `config.json`: the resolved `train_imitator` config, obs/act sizes, git revision.\n"
-        "- `eval_per_clip.json`: success and errors of every clip (deterministic policy).\n"
-        f"- success rate {metrics['success_rate']:.3f}, E_mpjpe {metrics['mpjpe_mm']:.1f} mm "
-        f"after {metrics['samples']} samples.\n")
+    save_policy(folder, policy, resolved,
+                "# PHC-X motion imitator\n\n"
+                "- `policy.pt`: `pdc.models.mlp.MLPActorCritic` state dict (observation normaliser "
+                "included); build it with `pdc.train.imitator.load_imitator(folder)`.\n"
+                "- `config.json`: the resolved `train_imitator` config, obs/act sizes, git "
+                "revision.\n"
+                "- `eval_per_clip.json`: success and errors of every clip (deterministic policy).\n"
+                f"- success rate {metrics['success_rate']:.3f}, E_mpjpe {metrics['mpjpe_mm']:.1f} "
+                f"mm after {metrics['samples']} samples.\n")
 
 
 def load_imitator(folder: str | Path) -> tuple[MLPActorCritic, dict]:
     """The trained PHC-X policy and its resolved config, from a model folder."""
-    folder = Path(folder)
-    if not (folder / "policy.pt").is_file():
-        raise FileNotFoundError(f"{folder}: no policy.pt (run `dvc repro train_imitator`)")
-    resolved = json.loads((folder / "config.json").read_text())
-    cfg = from_dict(TrainImitatorConfig, resolved["train_imitator"], f"{folder}/config.json")
-    policy = make_policy(cfg, resolved["obs_dim"], resolved["act_dim"])
-    policy.load_state_dict(torch.load(folder / "policy.pt", weights_only=True))
-    policy.eval()
-    return policy, resolved
-
-
-def _copy_history(src: Path, dst: Path) -> None:
-    """The training curve for DVC plots: iteration, samples, reward, episode length, ..."""
-    if src.exists():
-        atomic_write(dst, lambda f: f.write(src.read_bytes()))
+    return load_policy(folder, "train_imitator", TrainImitatorConfig, make_policy)

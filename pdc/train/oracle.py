@@ -18,7 +18,6 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from pdc.config import from_dict
 from pdc.data.motionlib import MotionLibrary
 from pdc.envs.latent import LatentActions
 from pdc.envs.tabletop import TabletopConfig, TabletopEnv
@@ -26,12 +25,12 @@ from pdc.envs.tabletop_scene import build_tabletop_scene
 from pdc.eval.tabletop import evaluate_tabletop
 from pdc.io import write_json
 from pdc.models.mlp import MLPActorCritic
-from pdc.rl.checkpoint import atomic_write
 from pdc.rl.config import MLPConfig, PPOConfig, RunnerConfig
 from pdc.rl.runner import Runner
 from pdc.sim.cpu import CpuSimulator
-from pdc.train.resume import CheckpointMismatch, check_resumable
+from pdc.train.policy_io import copy_history, load_policy, save_policy
 from pdc.train.provenance import git_revision
+from pdc.train.resume import CheckpointMismatch, check_resumable
 
 log = logging.getLogger(__name__)
 
@@ -67,6 +66,15 @@ class TabletopPaths:
     pregrasps: Path
     motions: Path
     prior: Path
+
+    @classmethod
+    def mini(cls) -> "TabletopPaths":
+        """The pipeline's own paths (as dvc.yaml passes them), for tools run by hand."""
+        return cls(scene=Path("data/processed/kitchens/tabletop"),
+                   objects=Path("data/processed/objects"),
+                   pregrasps=Path("data/processed/pregrasps/pregrasps.npz"),
+                   motions=Path("data/processed/motions/motions.npz"),
+                   prior=Path("models/pulse_x"))
 
 
 @dataclass(frozen=True)
@@ -141,44 +149,24 @@ def train_oracle(cfg: TrainOracleConfig, inputs: TabletopPaths, out: OutputPaths
                "train_seconds_this_run": round(train_seconds, 1),
                "unstable_resets": env.sim.num_unstable}
     write_json(out.metrics, metrics)
-    save_policy(out.model_dir, policy, resolved, metrics, "tabletop state oracle",
-                "pdc.train.oracle.load_oracle")
+    save_policy(out.model_dir, policy, resolved,
+                "# tabletop state oracle\n\n"
+                "- `policy.pt`: the policy's state dict (observation normaliser included); build "
+                "it with `pdc.train.oracle.load_oracle(folder)`.\n"
+                "- `config.json`: the resolved params section, obs/act sizes, objects, git "
+                "revision.\n"
+                "- `eval_episodes.json`: every evaluation episode (deterministic policy, fixed "
+                "seed).\n"
+                f"- success rate {metrics['success_rate']:.3f}, pre-grasp distance at contact "
+                f"start {metrics['pregrasp_distance_m']:.3f} m after {metrics['samples']} "
+                "samples.\n")
     write_json(out.model_dir / "eval_episodes.json", result["episodes"])
-    history = out.checkpoints / "history.csv"
-    if history.exists():
-        atomic_write(out.plots, lambda f: f.write(history.read_bytes()))
+    copy_history(out.checkpoints / "history.csv", out.plots)
     env.close()
     env.sim.close()
     return metrics
 
 
-def save_policy(folder: Path, policy: torch.nn.Module, resolved: dict, metrics: dict,
-                title: str, loader: str) -> None:
-    """``policy.pt`` (state dict), ``config.json``, ``revision.txt`` and a README."""
-    folder.mkdir(parents=True, exist_ok=True)
-    tmp = folder / ".policy.pt.tmp"
-    torch.save(policy.state_dict(), tmp)
-    tmp.replace(folder / "policy.pt")
-    write_json(folder / "config.json", resolved)
-    (folder / "revision.txt").write_text(resolved["revision"] + "\n")
-    (folder / "README.md").write_text(
-        f"# {title}\n\n"
-        f"- `policy.pt`: the policy's state dict (observation normaliser included); build it "
-        f"with `{loader}(folder)`.\n"
-        "- `config.json`: the resolved params section, obs/act sizes, objects, git revision.\n"
-        "- `eval_episodes.json`: every evaluation episode (deterministic policy, fixed seed).\n"
-        f"- success rate {metrics['success_rate']:.3f}, pre-grasp distance at contact start "
-        f"{metrics['pregrasp_distance_m']:.3f} m after {metrics['samples']} samples.\n")
-
-
 def load_oracle(folder: str | Path) -> tuple[MLPActorCritic, dict]:
     """The trained state oracle and its resolved config, from a model folder."""
-    folder = Path(folder)
-    if not (folder / "policy.pt").is_file():
-        raise FileNotFoundError(f"{folder}: no policy.pt (run `dvc repro train_oracle`)")
-    resolved = json.loads((folder / "config.json").read_text())
-    cfg = from_dict(TrainOracleConfig, resolved["train_oracle"], f"{folder}/config.json")
-    policy = make_policy(cfg, resolved["obs_dim"], resolved["act_dim"])
-    policy.load_state_dict(torch.load(folder / "policy.pt", weights_only=True))
-    policy.eval()
-    return policy, resolved
+    return load_policy(folder, "train_oracle", TrainOracleConfig, make_policy)

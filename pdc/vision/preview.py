@@ -19,26 +19,20 @@ from pathlib import Path
 import numpy as np
 
 
-def agent_view_picture(seed: int = 2, pitch: float = 0.35, steps: int = 0,
-                       scale: int = 4) -> np.ndarray:
+def agent_view_picture(seed: int = 2, pitch: float = 0.35, steps: int = 0) -> np.ndarray:
     """[H, W, 3] uint8: the stereo pair and the mono view of one tabletop env, side by side."""
     import torch
 
     from pdc.envs.tabletop import TabletopConfig
     from pdc.humanoid import skeleton as sk
     from pdc.train.oracle import TabletopPaths, make_tabletop_env
-    inputs = TabletopPaths(scene=Path("data/processed/kitchens/tabletop"),
-                           objects=Path("data/processed/objects"),
-                           pregrasps=Path("data/processed/pregrasps/pregrasps.npz"),
-                           motions=Path("data/processed/motions/motions.npz"),
-                           prior=Path("models/pulse_x"))
-    env = make_tabletop_env(TabletopConfig(), 1, 4, 1, seed, inputs)
+    env = make_tabletop_env(TabletopConfig(), 1, 4, 1, seed, TabletopPaths.mini())
     env.reset()
     state = env.sim.state()
     qpos, qvel = state.qpos.copy(), state.qvel.copy()
-    hinge = env.sim.humanoid_qpos_slice.start + 7
+    hinges = env.sim.layout.dof_qpos.start
     for body in ("Neck", "Head"):
-        qpos[0, hinge + sk.DOF_NAMES.index(f"{body}_y")] += pitch
+        qpos[0, hinges + sk.DOF_NAMES.index(f"{body}_y")] += pitch
     env.sim.reset(np.arange(1), qpos, qvel)
     for _ in range(steps):
         env.step(torch.zeros(1, env.act_dim))
