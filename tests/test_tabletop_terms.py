@@ -52,6 +52,18 @@ def test_future_contacts():
     assert (fut[0, :, 0] == 0).all()
 
 
+def test_object_positions_fill_the_strip_uniformly():
+    """10,000 draws in a region x [0.4, 1.0], y [-0.5, 0.5], strip depth 0.15, |y| <= 0.25:
+    inside the strip, none piled on its edge, mean at its centre."""
+    from pdc.envs.tabletop import object_xy
+    xy = object_xy(np.random.default_rng(0), 10000, np.array([0.4, -0.5]), np.array([1.0, 0.5]),
+                   0.15, 0.25)
+    assert (xy[:, 0] >= 0.4).all() and (xy[:, 0] <= 0.55).all()
+    assert (np.abs(xy[:, 1]) <= 0.25).all()
+    assert (np.abs(xy[:, 1]) > 0.2499).sum() < 10  # uniform: ~2 of 10,000 this close
+    assert xy.mean(axis=0) == pytest.approx([0.475, 0.0], abs=0.01)
+
+
 def test_approach_progress_only_when_far_and_before_start():
     ctx = _ctx(hand_dist=np.array([[0.0, 0.5], [0.0, 0.1]]),
                hand_dist_prev=np.array([[0.0, 0.52], [0.0, 0.15]]))

@@ -172,10 +172,8 @@ class TabletopEnv:
                                          rot.quat_rotate(turn, s["body_angvel"][f, 0]))
         qvel[:, self.hv] = np.concatenate([root_qvel, s["dof_vel"][f]], axis=1)
         # the object on the table, its pre-grasp turned toward the humanoid
-        (x0, y0), (x1, y1) = sc.placement_min, sc.placement_max
-        xy = rng.uniform([x0, y0], [min(x1, x0 + cfg.object_depth),
-                                    min(y1, cfg.object_half_width)], size=(k, 2))
-        xy[:, 1] = np.maximum(xy[:, 1], -cfg.object_half_width)
+        xy = object_xy(rng, k, sc.placement_min, sc.placement_max, cfg.object_depth,
+                       cfg.object_half_width)
         quat = self._facing_quat(seq, rng.uniform(-cfg.object_yaw_noise, cfg.object_yaw_noise,
                                                   size=k))
         for i in range(k):
@@ -401,6 +399,15 @@ class TabletopEnv:
         if self._pool is not None:
             self._pool.close()
             self._pool = None
+
+
+def object_xy(rng: np.random.Generator, k: int, region_min: np.ndarray, region_max: np.ndarray,
+              depth: float, half_width: float) -> np.ndarray:
+    """[k, 2] uniform object positions on the table: the strip of the placement region within
+    ``depth`` of its near edge (smallest x) and with |y| <= ``half_width``."""
+    (x0, y0), (x1, y1) = region_min, region_max
+    return rng.uniform([x0, max(y0, -half_width)], [min(x1, x0 + depth), min(y1, half_width)],
+                       size=(k, 2))
 
 
 def _state_obs(groups: dict[str, torch.Tensor]) -> torch.Tensor:
