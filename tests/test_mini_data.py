@@ -16,18 +16,20 @@ from pdc.config import from_dict
 from pdc.data import rotations as rot
 from pdc.data.mini import MiniDataConfig, amass_format, generate_mini, grab, grasp
 from pdc.data.mini.arms import arm_ik, set_arm_rest, wrist_pose
-from pdc.data.mini.generate import CLIPS, NON_WHOLE_RATE
+from pdc.data.mini import motions
+from pdc.data.mini.generate import CLIPS, NON_WHOLE_RATE, clip_specs
 from pdc.data.mini.grounding import stance_feet
-from pdc.data.mini.pose import Rig, identity_track
+from pdc.data.mini.pose import BODY, Rig, identity_track
 
 REPO = Path(__file__).resolve().parents[1]
 SCALE = 0.5  # clips at half their nominal length: walks still take several steps
+REACHES = 2  # random reaching clips (params: 12)
 
 
 @pytest.fixture(scope="module")
 def mini(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("mini")
-    generate_mini(out, MiniDataConfig(seed=0, duration_scale=SCALE))
+    generate_mini(out, MiniDataConfig(seed=0, duration_scale=SCALE, random_reaches=REACHES))
     return out
 
 
@@ -47,7 +49,9 @@ def _grab_seq(path: Path) -> dict:
 
 
 def test_file_tree(mini):
-    expected = {f"amass/{c.relpath}" for c in CLIPS} | {"amass/MiniSet/subject2/shape.npz"}
+    specs = clip_specs(MiniDataConfig(random_reaches=REACHES))
+    assert len(specs) == len(CLIPS) + REACHES
+    expected = {f"amass/{c.relpath}" for c in specs} | {"amass/MiniSet/subject2/shape.npz"}
     expected |= {f"grab/{s.relpath}" for s in grab.SEQUENCES}
     expected |= {f"grab/{grab.MESH_DIR}/{n}.ply" for n in
                  ("cylindersmall", "cylindermedium", "torusmedium", "cubesmall", "spheremedium",
@@ -166,7 +170,8 @@ def test_meshes_load_watertight(mini):
 
 
 def test_same_seed_same_bytes_other_seed_other_motion(mini, tmp_path):
-    generate_mini(tmp_path / "again", MiniDataConfig(seed=0, duration_scale=SCALE))
+    generate_mini(tmp_path / "again", MiniDataConfig(seed=0, duration_scale=SCALE,
+                                                     random_reaches=REACHES))
     assert _hashes(tmp_path / "again") == _hashes(mini)
     generate_mini(tmp_path / "other", MiniDataConfig(seed=1, duration_scale=SCALE, grab=False))
     walk = "amass/MiniSet/subject2/walk_straight_poses.npz"
@@ -221,6 +226,24 @@ def test_arm_ik_reaches(rig):
     pos, wrist_rot = wrist_pose(rig, local, pelvis, "R")
     np.testing.assert_allclose(pos, target, atol=1e-9)
     np.testing.assert_allclose(wrist_rot, hand, atol=1e-9)
+
+
+def test_random_reaches_go_to_different_points_in_front(rig):
+    """Each random reach moves its own hand 0.25-0.6 m from the shoulder at the hold (45-62 %
+    of the clip), the other hand stays down, and two generators give two different targets."""
+    tips = []
+    for seed, side in ((1, "L"), (2, "R"), (3, "L")):
+        m = motions.reach_random(rig, 30.0, 0.5, np.random.default_rng(seed), side)
+        pos, _ = rig.fk(m.local_h, m.pelvis_w)
+        hold = int(0.55 * m.num_frames)
+        b = {s: (BODY[f"{s}_Wrist"], BODY[f"{s}_Shoulder"]) for s in "LR"}
+        reach = np.linalg.norm(pos[hold, b[side][0]] - pos[hold, b[side][1]])
+        other = "R" if side == "L" else "L"
+        moved = np.linalg.norm(pos[hold, b[side][0]] - pos[0, b[side][0]])
+        still = np.linalg.norm(pos[hold, b[other][0]] - pos[0, b[other][0]])
+        assert 0.25 <= reach <= 0.65 and moved > 0.15 and moved > 2 * still
+        tips.append(pos[hold, b[side][0]] - pos[hold, 0])
+    assert np.linalg.norm(tips[0] - tips[2]) > 0.02  # same hand, other target
 
 
 def test_contact_ids():

@@ -5,6 +5,8 @@ Output (``out`` is the dataset root, e.g. ``data/raw/mini``)::
     amass/MiniSet/subject1/<clip>_stageii.npz   SMPL-X stage-II files (gender 'neutral')
     amass/MiniSet/subject2/<clip>_poses.npz     SMPL-H files, plus AMASS's shape.npz
     amass/MiniLab/trial01/<clip>_stageii.npz    more SMPL-X files (gender stored as bytes)
+    amass/MiniReach/subject3/reach_random_<k>_<side>_stageii.npz   ``random_reaches`` reaches to
+                                                random points in front (alternating hands)
     grab/s1/<object>_lift.npz ...               GRAB sequences
     grab/tools/object_meshes/contact_meshes/<object>.ply, table.ply
 
@@ -13,6 +15,7 @@ Every file is a pure function of the config: the same seed gives byte-identical 
 
 from __future__ import annotations
 
+import functools
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -37,6 +40,7 @@ class MiniDataConfig:
     amass: bool = True
     grab: bool = True
     table_height: float = 0.9  # m, GRAB table top
+    random_reaches: int = 12  # extra clips reaching to random points (the prior's variety)
 
 
 @dataclass(frozen=True)
@@ -72,7 +76,22 @@ CLIPS: tuple[ClipSpec, ...] = (
     ClipSpec("MiniLab/trial01/crouch_stageii.npz", motions.crouch, "smplx", NON_WHOLE_RATE,
              np.float64, False, "neutral", True),
 )
-SUBJECT_GENDER = {"MiniSet/subject2": "male"}  # SMPL-H subject folders get a shape.npz
+SUBJECT_GENDER = {"MiniSet/subject2": "male"}
+REACH_FOLDER = "MiniReach/subject3"
+
+
+def clip_specs(cfg: MiniDataConfig) -> tuple[ClipSpec, ...]:
+    """Every AMASS clip of the config: ``CLIPS`` then ``cfg.random_reaches`` random reaches
+    (hands alternating, left first; each its own random target from its index's generator).
+    Without the random reaches a latent prior has little to encode: from a state of one of
+    eight clips the next action is nearly determined, so its decoder learns to ignore z."""
+    reaches = []
+    for k in range(cfg.random_reaches):
+        side = "LR"[k % 2]
+        make = functools.partial(motions.reach_random, side=side)
+        reaches.append(ClipSpec(f"{REACH_FOLDER}/reach_random_{k:02d}_{side.lower()}_stageii.npz",
+                                make, "smplx", 60.0, np.float32, True, "neutral"))
+    return CLIPS + tuple(reaches)  # SMPL-H subject folders get a shape.npz
 
 
 def _betas(seed: int, folder: str) -> np.ndarray:
@@ -84,7 +103,9 @@ def _betas(seed: int, folder: str) -> np.ndarray:
 def write_amass(out: Path, cfg: MiniDataConfig, rig: Rig) -> list[Path]:
     """Write the AMASS clips under ``out``; returns their paths."""
     paths = []
-    for k, spec in enumerate(CLIPS):
+    if cfg.random_reaches < 0:
+        raise ValueError(f"mini_data.random_reaches must be >= 0, got {cfg.random_reaches}")
+    for k, spec in enumerate(clip_specs(cfg)):
         rng = np.random.default_rng([cfg.seed, k])
         motion = spec.make(rig, spec.fps, cfg.duration_scale, rng, fingers=spec.fingers)
         folder = str(Path(spec.relpath).parent)

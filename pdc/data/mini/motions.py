@@ -168,11 +168,6 @@ def reach(rig: Rig, fps: float, scale: float, rng: np.random.Generator, side: st
           direction: str, fingers: bool = True) -> Motion:
     """Reach with one hand (``direction``: 'forward', 'left' or 'right'), close the fingers as if
     grasping, hold, and come back; the trunk leans and turns toward the target."""
-    duration = 5.0 * scale
-    t = frame_times(duration, fps)
-    num = len(t)
-    times = [0.12 * duration, 0.45 * duration, 0.62 * duration, 0.95 * duration]
-    w = keyframes(t, times, np.array([0.0, 1.0, 1.0, 0.0]))
     sign = arms.SIDE_SIGN[side]
     jitter = rng.uniform(-0.05, 0.05, 3)
     if direction == "forward":
@@ -183,6 +178,40 @@ def reach(rig: Rig, fps: float, scale: float, rng: np.random.Generator, side: st
         offset, lean, bend, twist = np.array([0.12, 0.45 * out, -0.05]), 0.05, 0.15 * out, \
             0.2 * out
         frame = hand_frame(side, [0.1, out, -0.1], [1.0, 0.0, 0.0])
+    return reach_to(rig, fps, scale, rng, side, offset + jitter, (lean, bend, twist), frame,
+                    f"reach_{direction}_{side.lower()}hand", fingers)
+
+
+def reach_random(rig: Rig, fps: float, scale: float, rng: np.random.Generator, side: str,
+                 fingers: bool = True) -> Motion:
+    """Reach with one hand to a random point in front (the tabletop's workspace: 0.25-0.5 m
+    ahead of the shoulder, up to 0.35 m to either side, 0.05 m above to 0.45 m below it), the
+    trunk leaning and turning toward it, the palm facing down or inward at random."""
+    sign = arms.SIDE_SIGN[side]
+    offset = np.array([rng.uniform(0.25, 0.5), rng.uniform(-0.35, 0.35),
+                       rng.uniform(-0.45, 0.05)])
+    lean = 0.1 + 0.6 * max(-offset[2], 0.0)          # lower targets: lean further
+    bend, twist = 0.3 * offset[1], 0.5 * offset[1] + 0.05 * sign
+    fingers_dir = [1.0, 0.3 * offset[1], -0.3 + offset[2]]
+    palm = [0.0, -sign, 0.0] if rng.random() < 0.5 else [0.0, 0.0, -1.0]
+    frame = hand_frame(side, fingers_dir, palm)
+    return reach_to(rig, fps, scale, rng, side, offset, (lean, bend, twist), frame,
+                    f"reach_random_{side.lower()}hand", fingers)
+
+
+def reach_to(rig: Rig, fps: float, scale: float, rng: np.random.Generator, side: str,
+             offset: np.ndarray, trunk: tuple[float, float, float], frame: np.ndarray,
+             name: str, fingers: bool = True) -> Motion:
+    """Reach the wrist to ``offset`` (m, from the shoulder, canonical frame) with world rotation
+    ``frame`` [3, 3], the trunk bent by ``trunk`` = (lean, side, twist) rad at the target; close
+    the fingers, hold, come back. Keyframes at 12, 45, 62 and 95 % of the 5 s (x ``scale``)."""
+    duration = 5.0 * scale
+    t = frame_times(duration, fps)
+    num = len(t)
+    times = [0.12 * duration, 0.45 * duration, 0.62 * duration, 0.95 * duration]
+    w = keyframes(t, times, np.array([0.0, 1.0, 1.0, 0.0]))
+    sign = arms.SIDE_SIGN[side]
+    lean, bend, twist = trunk
     local = standing_track(num, fingers)
     lean_over(local, lean * w, side=bend * w, twist=twist * w)
     flat_feet(local)
@@ -190,7 +219,7 @@ def reach(rig: Rig, fps: float, scale: float, rng: np.random.Generator, side: st
     # targets: from the resting wrist to the reach target (relative to the shoulder) and back
     rest_pos, rest_rot = arms.wrist_pose(rig, local, pelvis, side)
     pos, _ = rig.fk(local, pelvis)
-    target = pos[:, BODY[f"{side}_Shoulder"]] + offset + jitter
+    target = pos[:, BODY[f"{side}_Shoulder"]] + offset
     wrist_w = (1.0 - w[:, None]) * rest_pos + w[:, None] * target
     q_rest = rot.matrix_to_quat(rest_rot)
     q_goal = np.broadcast_to(rot.matrix_to_quat(frame), q_rest.shape)
@@ -201,7 +230,7 @@ def reach(rig: Rig, fps: float, scale: float, rng: np.random.Generator, side: st
         curl = hands.curl_track(t, [times[1] - 0.05 * duration, times[1] + 0.08 * duration,
                                     times[2] + 0.05 * duration, times[3]], closed)
         hands.set_fingers(local, side, curl)
-    return _place(rig, f"reach_{direction}_{side.lower()}hand", fps, local, rng, fingers, pelvis)
+    return _place(rig, name, fps, local, rng, fingers, pelvis)
 
 
 def reach_forward_right(rig: Rig, fps: float, scale: float, rng: np.random.Generator,
