@@ -7,6 +7,7 @@ actions depend on the observation: enough for the mechanics, not for imitation q
 import csv
 import dataclasses
 import json
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -200,3 +201,37 @@ def test_killed_distillation_resumes_from_its_last_checkpoint(teacher, mini_libr
     assert metrics["iterations"] == iterations and metrics["samples"] == iterations * 16 * 8
     history = [int(r["iteration"]) for r in csv.DictReader((ckpt / "history.csv").open())]
     assert history == list(range(1, iterations + 1))  # no iteration lost or repeated
+
+
+def test_a_residual_teachers_labels_are_absolute_actions(teacher, mini_library, tmp_path):
+    """A teacher trained with residual actions labels DAgger states with its action plus the
+    env's reference action; the student's env acts in the absolute convention."""
+    res = tmp_path / "residual_teacher"
+    shutil.copytree(teacher, res)
+    config = json.loads((res / "config.json").read_text())
+    config["train_imitator"]["env"]["residual_actions"] = True
+    (res / "config.json").write_text(json.dumps(config))
+    trainer, _ = build_trainer(from_dict(DistillPriorConfig, _section(1, 1, num_envs=2)),
+                               _paths(tmp_path, res, mini_library))
+    env = trainer.env
+    assert not env.cfg.residual_actions and trainer.teacher.residual
+    obs = env.reset()
+    want = trainer.teacher.policy.action_mean(obs) + torch.from_numpy(
+        env.reference_action()).float()
+    torch.testing.assert_close(trainer.teacher_act(obs), want)
+    env.sim.close()
+
+
+def test_resume_accepts_a_param_added_since_at_its_default(tmp_path):
+    """A checkpoint written before a param existed resumes when the param has its default, and
+    refuses when it does not."""
+    from pdc.rl.checkpoint import save_checkpoint
+    from pdc.train.resume import check_resumable
+    cfg = from_dict(TrainImitatorConfig, {"num_envs": 2})
+    old = dataclasses.asdict(cfg)
+    del old["env"]["reset_pose_noise"]  # as written by an older version of the code
+    save_checkpoint(tmp_path, 1, {"config": {"train_imitator": old}}, 2)
+    check_resumable(tmp_path, cfg)
+    changed = from_dict(TrainImitatorConfig, {"num_envs": 2, "env": {"reset_pose_noise": 0.1}})
+    with pytest.raises(CheckpointMismatch, match="env.reset_pose_noise"):
+        check_resumable(tmp_path, changed)

@@ -175,3 +175,33 @@ def test_evaluation_runs_every_clip(env):
     # replaying the reference's angles tracks far better than holding the T-pose
     assert res["summary"]["mpjpe_mm"] < zero["summary"]["mpjpe_mm"]
     assert env.auto_reset
+
+
+def test_residual_actions_target_the_next_reference_pose(mini_library):
+    lib = MotionLibrary.load(mini_library)
+    sim = CpuSimulator(build_model(), 2, num_threads=1)
+    cfg = ImitationConfig(num_envs=2, residual_actions=True)
+    e = ImitationEnv(cfg, lib, sim, np.random.default_rng(0))
+    e.reset_to(np.arange(2), np.array([0, 1]), np.array([2, 4]))
+    nxt = lib.frames["dof_pos"][e.start + 1]  # the frame the state is compared with after a step
+    np.testing.assert_allclose(e.reference_action() * e.action_scale, nxt, atol=1e-12)
+    zero = e.actions_to_targets(np.zeros((2, e.act_dim)))
+    np.testing.assert_allclose(zero, np.clip(nxt, e.ctrl_lo, e.ctrl_hi), atol=1e-12)
+    a = np.full((2, e.act_dim), 0.01)
+    absolute = ImitationEnv(ImitationConfig(num_envs=2), lib, sim, np.random.default_rng(0))
+    absolute.start[:], absolute.t[:], absolute.clip[:] = e.start, e.t, e.clip
+    # a residual action is the absolute action plus reference_action()
+    np.testing.assert_allclose(e.actions_to_targets(a),
+                               absolute.actions_to_targets(a + e.reference_action()), atol=1e-12)
+    sim.close()
+
+
+def test_reset_pose_noise_moves_the_start_off_the_reference(mini_library):
+    lib = MotionLibrary.load(mini_library)
+    sim = CpuSimulator(build_model(), 3, num_threads=1)
+    e = ImitationEnv(ImitationConfig(num_envs=3, reset_pose_noise=0.05), lib, sim,
+                     np.random.default_rng(0))
+    e.reset_to(np.arange(3), np.array([0, 1, 2]), np.array([0, 0, 0]))
+    off = sim.state().qpos[:, 7:] - lib.frames["dof_pos"][e.start]
+    assert 0.02 < off.std() < 0.08  # about the noise's std (clipped at the joint ranges)
+    sim.close()

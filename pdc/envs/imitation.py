@@ -3,7 +3,10 @@
 Each env follows one clip from a random frame (reference-state initialisation); the reference
 advances at the control rate (30 Hz, 4 physics substeps). Observation: proprioception and the goal
 for the next reference frame, both in the root's heading frame (``observations.py``). Action:
-PD targets = rest pose (zero) + scale * action, the scale half of each joint's range. Reward:
+PD targets = rest pose (zero) + scale * action, the scale half of each joint's range (absolute,
+PHC's); with ``residual_actions`` PD targets = the next reference frame's joint angles + scale *
+action, so a zero action already tracks the reference kinematically (``reference_action`` is that
+offset in the absolute convention; a distilled prior learns absolute actions). Reward:
 PHC's named terms (``imitation_terms.py``). Termination: a body more than 0.25 m from its
 reference, or an unstable simulation step; truncation (a time-out, bootstrapped by PPO): the end
 of the clip or of ``max_episode_steps``.
@@ -41,6 +44,8 @@ class ImitationConfig:
     max_episode_steps: int = 300
     termination_distance: float = 0.25  # m, any body from its reference
     action_scale: float = 1.0  # times half of each joint's range
+    residual_actions: bool = False  # PD targets relative to the next reference pose (not PHC's)
+    reset_pose_noise: float = 0.0  # rad: std of Gaussian noise on the joint angles at a reset
     power_grace_steps: int = 3  # no power penalty in an episode's first steps (PHC)
     rewards: dict = field(default_factory=_default_rewards)
 
@@ -102,7 +107,11 @@ class ImitationEnv:
         self.start[env_ids] = self.lib.clip_start[clips] + frames
         self.t[env_ids] = 0
         ref = self._ref_at(self.start[env_ids])
-        qpos = np.concatenate([ref["root_pos"], ref["root_quat"], ref["dof_pos"]], axis=1)
+        dof = ref["dof_pos"]
+        if self.cfg.reset_pose_noise > 0:  # start off the reference: the goal has to be used
+            noise = self.rng.normal(0.0, self.cfg.reset_pose_noise, dof.shape)
+            dof = np.clip(dof + noise, self.ctrl_lo, self.ctrl_hi)
+        qpos = np.concatenate([ref["root_pos"], ref["root_quat"], dof], axis=1)
         # MuJoCo's free joint: linear velocity in the world, angular velocity in the body frame
         ang_b = rot.quat_rotate(rot.quat_conj(ref["root_quat"]), ref["body_angvel"][:, 0])
         qvel = np.concatenate([ref["body_vel"][:, 0], ang_b, ref["dof_vel"]], axis=1)
@@ -146,7 +155,17 @@ class ImitationEnv:
         mean = self._ref["dof_pos"].mean(axis=0)
         return np.clip(mean, self.ctrl_lo, self.ctrl_hi) / np.maximum(self.action_scale, 1e-6)
 
+    def reference_action(self) -> np.ndarray:
+        """[N, act_dim] the absolute action whose PD targets are the next reference frame's
+        joint angles (unclipped): a residual action ``a`` is the absolute action
+        ``a + reference_action()``."""
+        return self._ref["dof_pos"][self._frame(1)] / np.maximum(self.action_scale, 1e-6)
+
     def actions_to_targets(self, actions: np.ndarray) -> np.ndarray:
+        """PD targets [N, nu] of the policy's actions [N, act_dim] (residual or absolute, as
+        the config says), clipped to the joint ranges."""
+        if self.cfg.residual_actions:
+            actions = actions + self.reference_action()
         return np.clip(self.action_scale * actions, self.ctrl_lo, self.ctrl_hi)
 
     def step(self, actions):

@@ -44,6 +44,7 @@ class TrainImitatorConfig:
     # than one costs ~10x on a shared 2-core machine for these small MLPs
     substeps: int = 4  # physics steps (120 Hz) per policy step (30 Hz)
     init_mean_pose: bool = True  # start the policy at the library's mean pose, not the T-pose
+    # (absolute actions only: a residual policy starts at zero, the reference pose)
     env: ImitationConfig = field(default_factory=ImitationConfig)
     model: MLPConfig = field(default_factory=MLPConfig)
     ppo: PPOConfig = field(default_factory=PPOConfig)
@@ -84,7 +85,7 @@ def train_imitator(cfg: TrainImitatorConfig, paths: ImitatorPaths) -> dict:
     library = MotionLibrary.load(paths.motions)
     env = make_env(cfg, library)
     policy = make_policy(cfg, env.obs_dim, env.act_dim)
-    if cfg.init_mean_pose:
+    if cfg.init_mean_pose and not cfg.env.residual_actions:
         policy.set_action_bias(torch.from_numpy(env.mean_pose_action()).float())
     paths.checkpoints.mkdir(parents=True, exist_ok=True)
 

@@ -80,6 +80,8 @@ class DistillPriorConfig:
     torch_threads: int = 0  # torch intra-op threads (0: torch's default); 1 on a shared CPU
     init_mean_pose: bool = True  # decoder output bias = the library's mean-pose action
     init_normalizer_from_teacher: bool = True  # start the input statistics at the teacher's
+    reset_pose_noise: float = 0.0  # rad: episodes start this far (std) off the reference pose,
+    # so the goal tells the student something its proprioception does not (docs/prior.md)
     model: PulseConfig = field(default_factory=PulseConfig)
     dagger: DaggerConfig = field(default_factory=DaggerConfig)
     loss: DistillLossConfig = field(default_factory=DistillLossConfig)
@@ -118,6 +120,25 @@ def distill_loss(model: Pulse, proprio: torch.Tensor, goal: torch.Tensor, labels
     return total, parts
 
 
+class AbsoluteTeacher(torch.nn.Module):
+    """The teacher's deterministic action in the absolute convention, whichever it was trained
+    with: a residual teacher's action plus ``env.reference_action()`` (the env's current
+    reference, so call it on the env's current observation, as DAgger and evaluation do). The
+    student and every downstream task act in absolute PD targets (the decoder sees no
+    reference)."""
+
+    def __init__(self, policy: torch.nn.Module, env, residual: bool):
+        super().__init__()
+        self.policy, self.env, self.residual = policy, env, residual
+        self.obs_norm = getattr(policy, "obs_norm", None)
+
+    def action_mean(self, obs: torch.Tensor) -> torch.Tensor:
+        actions = self.policy.action_mean(obs)
+        if self.residual:
+            actions = actions + torch.from_numpy(self.env.reference_action()).to(actions)
+        return actions
+
+
 # -- the DAgger loop ----------------------------------------------------------------------------
 class PriorTrainer:
     """Student, optimiser, collector and counters; ``learn`` runs to ``cfg.dagger.iterations``
@@ -143,6 +164,7 @@ class PriorTrainer:
 
     def teacher_act(self, obs: torch.Tensor) -> torch.Tensor:
         return self.teacher.action_mean(obs)
+
 
     def update(self, rollout: LabelledRollout, kl_weight: float) -> dict[str, float]:
         d = self.cfg.dagger
@@ -339,12 +361,15 @@ def build_trainer(cfg: DistillPriorConfig, paths: PriorPaths
                   ) -> tuple[PriorTrainer, MotionLibrary]:
     """Load the teacher and motions, build the env (the teacher's task config, this section's
     envs and seed) and the student; the trainer resumes from ``paths.checkpoints`` if it can."""
-    teacher, teacher_resolved = load_imitator(paths.teacher)
-    teacher.requires_grad_(False)
+    policy, teacher_resolved = load_imitator(paths.teacher)
+    policy.requires_grad_(False)
     teacher_cfg = from_dict(TrainImitatorConfig, teacher_resolved["train_imitator"])
     library = MotionLibrary.load(paths.motions)
-    env = make_env(dataclasses.replace(teacher_cfg, num_envs=cfg.num_envs, seed=cfg.seed,
-                                       num_threads=cfg.num_threads), library)
+    env_cfg = dataclasses.replace(teacher_cfg.env, residual_actions=False,  # students: absolute
+                                  reset_pose_noise=cfg.reset_pose_noise)
+    env = make_env(dataclasses.replace(teacher_cfg, env=env_cfg, num_envs=cfg.num_envs,
+                                       seed=cfg.seed, num_threads=cfg.num_threads), library)
+    teacher = AbsoluteTeacher(policy, env, teacher_cfg.env.residual_actions)
     proprio, goal = split_imitation_obs(env.observe())
     model = Pulse(proprio.shape[1], goal.shape[1], env.act_dim, cfg.model,
                   generator=torch.Generator().manual_seed(cfg.seed))
@@ -379,6 +404,7 @@ def distill_prior(cfg: DistillPriorConfig, paths: PriorPaths) -> dict:
     train_seconds = time.perf_counter() - start
 
     model.eval()
+    env.cfg = dataclasses.replace(env.cfg, reset_pose_noise=0.0)  # evaluate from the reference
     student = evaluate_imitation(env, lambda obs: model(*split_imitation_obs(obs)))
     teacher_eval = evaluate_imitation(env, teacher.action_mean)
     save_pulse(paths.model_dir, model, resolved)

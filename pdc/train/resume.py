@@ -30,15 +30,18 @@ def check_resumable(folder: Path, cfg, section: str = "train_imitator") -> None:
     """Refuse to continue a checkpointed run under a different config ``cfg`` (the dataclass
     of params section ``section``, kept in the checkpoint's config under that name) other than
     its length and thread counts: a changed sigma or reward must not silently extend an old
-    run."""
+    run. A key the saved config lacks (a param added to the code since) is accepted at its
+    default value: the old run ran without it, which is what the default means."""
     path = latest_checkpoint(folder)
     if path is None:
         return
     saved = load_checkpoint(path)["config"].get(section, {})
     old = _flatten(json.loads(json.dumps(saved)))  # tuples and lists alike
     new = _flatten(json.loads(json.dumps(dataclasses.asdict(cfg))))
+    default = _flatten(json.loads(json.dumps(dataclasses.asdict(type(cfg)()))))
     changed = sorted(k for k in set(old) | set(new)
-                     if old.get(k) != new.get(k) and k not in _RESUMABLE_CHANGES)
+                     if old.get(k) != new.get(k) and k not in _RESUMABLE_CHANGES
+                     and not (k not in old and new.get(k) == default.get(k)))
     if changed:
         raise CheckpointMismatch(
             f"{folder}: its checkpoints were trained with other params ({', '.join(changed)}); "
