@@ -5,8 +5,9 @@ updating). The policy is a Gaussian with a fixed, state-independent std ``action
 policy owns its observation normaliser so that a checkpointed model is a complete inference
 policy. ``critic_obs`` is the optional privileged critic input (None: the critic reads ``obs``).
 
-A recurrent policy (the later CNN-GRU image policy) will add ``is_recurrent = True`` and hidden
-states; the storage keeps whole ``[T, N]`` sequences for it (see ``RolloutStorage``).
+A recurrent policy (``pdc.models.visual.VisualActorCritic``) sets ``is_recurrent = True`` and
+provides ``initial_hidden``, ``step`` and ``sequence`` instead of ``action_mean``; the runner then
+trains it with ``pdc.rl.recurrent.RecurrentPPO``.
 """
 
 from __future__ import annotations

@@ -28,6 +28,8 @@ class PPOConfig:
     desired_kl: float = 0.0         # > 0: adapt lr after each minibatch to keep KL near this
     lr_min: float = 1e-6            # bounds of the adapted learning rate
     lr_max: float = 1e-2
+    seq_len: int = 16               # recurrent policies: BPTT chunk length, divides horizon;
+                                    # minibatches then split the horizon / seq_len * N chunks
 
 
 @dataclass

@@ -10,6 +10,12 @@ Time-outs are not terminations: for an env truncated (and not terminated) at ste
 reward becomes ``r_t + gamma * V(final_obs_t)``, and the GAE chain is then cut like at a
 termination; so a truncated episode is valued as if it went on, a terminated one as ending.
 
+Observations are tensors [N, obs_dim] or dicts of tensors (the image policy's
+``{"image", "proprio"}``; the storage keeps each key as its own field, images stay uint8).
+Recurrent policies use the subclass ``pdc.rl.recurrent.RecurrentPPO``, which overrides the
+minibatch order and the forward pass of the update (``_minibatches``, ``_evaluate``) and keeps
+everything else, the losses included.
+
 The observation normaliser is frozen while a rollout is collected and optimised (so the first
 minibatch's ratio is exactly 1), and absorbs the rollout's observations at the end of update().
 """
@@ -22,7 +28,7 @@ import torch
 
 from pdc.rl.actor_critic import ActorCritic
 from pdc.rl.config import PPOConfig
-from pdc.rl.storage import RolloutStorage
+from pdc.rl.storage import Obs, RolloutStorage, map_obs
 
 LOG_SQRT_2PI = 0.5 * math.log(2.0 * math.pi)
 
@@ -81,10 +87,12 @@ def value_loss(values: torch.Tensor, old_values: torch.Tensor, returns: torch.Te
 
 
 class PPO:
+    sequence_update = False  # True in RecurrentPPO: the update runs over [T, B] sequences
+
     def __init__(self, model: ActorCritic, cfg: PPOConfig, num_envs: int,
                  generator: torch.Generator, device: str | torch.device = "cpu"):
-        if getattr(model, "is_recurrent", False):
-            raise NotImplementedError("recurrent policies need the sequence update path (later)")
+        if getattr(model, "is_recurrent", False) and not self.sequence_update:
+            raise TypeError("a recurrent policy needs pdc.rl.recurrent.RecurrentPPO")
         self.model, self.cfg, self.generator = model, cfg, generator
         self.device = torch.device(device)
         self.optimizer = torch.optim.Adam(model.parameters(), lr=cfg.lr)
@@ -93,9 +101,13 @@ class PPO:
 
     # -- the four verbs ------------------------------------------------------------------------
     @torch.no_grad()
-    def act(self, obs: torch.Tensor, critic_obs: torch.Tensor | None = None) -> torch.Tensor:
+    def act(self, obs: Obs, critic_obs: torch.Tensor | None = None) -> torch.Tensor:
         """Sample a ~ N(mean(obs), sigma^2) [N, act_dim] and record what the update needs."""
-        mean = self.model.action_mean(obs)
+        return self._sample(obs, critic_obs, self.model.action_mean(obs))
+
+    def _sample(self, obs: Obs, critic_obs: torch.Tensor | None,
+                mean: torch.Tensor) -> torch.Tensor:
+        """a = mean + sigma * noise [N, act_dim]; keeps obs, a, log pi(a), V(obs) for the step."""
         std = self.model.action_std
         noise = torch.randn(mean.shape, generator=self.generator, device=self.generator.device)
         actions = mean + std * noise.to(mean.device)
@@ -107,13 +119,13 @@ class PPO:
         return actions
 
     @torch.no_grad()
-    def act_inference(self, obs: torch.Tensor) -> torch.Tensor:
+    def act_inference(self, obs: Obs) -> torch.Tensor:
         """The deterministic action (the mean), for evaluation; records nothing."""
         return self.model.action_mean(obs)
 
     @torch.no_grad()
     def process_step(self, reward: torch.Tensor, terminated: torch.Tensor,
-                     truncated: torch.Tensor, final_obs: torch.Tensor | None = None,
+                     truncated: torch.Tensor, final_obs: Obs | None = None,
                      final_critic_obs: torch.Tensor | None = None) -> None:
         """Record the env's answer to the last ``act``; bootstrap time-outs with V(final_obs)."""
         if not self._pending:
@@ -127,14 +139,14 @@ class PPO:
             idx = timeout.nonzero().squeeze(-1)
             final_values = torch.zeros_like(reward)
             f_critic = final_critic_obs[idx] if final_critic_obs is not None else None
-            final_values[idx] = self.model.value(final_obs[idx], f_critic)
+            final_values[idx] = self.model.value(map_obs(lambda x: x[idx], final_obs), f_critic)
             reward = bootstrap_timeouts(reward, terminated, truncated, final_values,
                                         self.cfg.gamma)
         self.storage.add({**self._pending, "rewards": reward, "dones": terminated | truncated})
         self._pending = {}
 
     @torch.no_grad()
-    def compute_returns(self, last_obs: torch.Tensor,
+    def compute_returns(self, last_obs: Obs,
                         last_critic_obs: torch.Tensor | None = None) -> None:
         """GAE over the full rollout, bootstrapped with V(last_obs) [N]."""
         st = self.storage
@@ -158,10 +170,8 @@ class PPO:
         n = 0
         max_norm = cfg.max_grad_norm if cfg.max_grad_norm > 0 else float("inf")
         for _ in range(cfg.epochs):
-            for mb in st.minibatches(cfg.minibatches, self.generator):
-                mean = self.model.action_mean(mb["obs"])
-                log_probs = gaussian_log_prob(mb["actions"], mean, self.model.action_std)
-                values = self.model.value(mb["obs"], mb.get("critic_obs"))
+            for mb in self._minibatches():
+                log_probs, values = self._evaluate(mb)
                 surr = surrogate_loss(log_probs, mb["log_probs"], mb["advantages"], cfg.clip)
                 v_loss = value_loss(values, mb["values"], mb["returns"],
                                     cfg.clip if cfg.clip_value else None)
@@ -189,6 +199,16 @@ class PPO:
         out = {k: v / max(n, 1) for k, v in sums.items()}
         out["lr"] = self.lr
         return out
+
+    def _minibatches(self):
+        """The update's minibatches: shuffled single samples, each field [B, ...]."""
+        return self.storage.minibatches(self.cfg.minibatches, self.generator)
+
+    def _evaluate(self, mb: dict) -> tuple[torch.Tensor, torch.Tensor]:
+        """(log pi(actions | obs), V) of a minibatch under the current weights, [B] each."""
+        mean = self.model.action_mean(mb["obs"])
+        log_probs = gaussian_log_prob(mb["actions"], mean, self.model.action_std)
+        return log_probs, self.model.value(mb["obs"], mb.get("critic_obs"))
 
     @property
     def lr(self) -> float:

@@ -3,6 +3,9 @@
     runner = Runner(env, model, ppo_cfg, runner_cfg, checkpoint_dir, log_dir, history_path)
     summary = runner.learn()      # continues from the newest checkpoint in checkpoint_dir
 
+The learner is ``PPO``, or ``RecurrentPPO`` where ``model.is_recurrent`` (its hidden state
+travels in the checkpoint). Observations may be tensors or dicts of tensors (image policies).
+
 Logs per logged iteration (TensorBoard tag / CSV column):
   reward/mean, reward/<term>   per-step mean of the total reward and of each info["reward_terms"]
   episode/return, /length      means over the episodes that ended this iteration
@@ -33,6 +36,8 @@ from pdc.rl.config import PPOConfig, RunnerConfig
 from pdc.rl.history import History
 from pdc.rl.ppo import PPO
 from pdc.rl.progress import progress_interval
+from pdc.rl.recurrent import RecurrentPPO
+from pdc.rl.storage import Obs
 from pdc.rl.vecenv import VecEnv, critic_obs_of
 
 
@@ -47,12 +52,13 @@ class Runner:
         self.log_dir = Path(log_dir) if log_dir is not None else None
         self.history_path = Path(history_path) if history_path is not None else None
         self.generator = torch.Generator().manual_seed(cfg.seed)
-        self.ppo = PPO(model, ppo_cfg, env.num_envs, self.generator, device)
+        learner = RecurrentPPO if getattr(model, "is_recurrent", False) else PPO
+        self.ppo = learner(model, ppo_cfg, env.num_envs, self.generator, device)
         self.config = {"ppo": dataclasses.asdict(ppo_cfg), "runner": dataclasses.asdict(cfg),
                        **(config or {})}
         self.iteration = 0
         self.samples = 0
-        self.obs: torch.Tensor | None = None
+        self.obs: Obs | None = None
         self.critic_obs: torch.Tensor | None = None
         self.ep_return = torch.zeros(env.num_envs)
         self.ep_length = torch.zeros(env.num_envs, dtype=torch.long)
@@ -101,6 +107,8 @@ class Runner:
         if self.obs is None:
             self.obs = self.env.reset()
             self.critic_obs = critic_obs_of(self.env)
+            if isinstance(self.ppo, RecurrentPPO):  # fresh episodes start from zeros
+                self.ppo.reset_hidden()
         writer = None
         if self.log_dir is not None:
             writer = SummaryWriter(str(self.log_dir),
