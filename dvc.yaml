@@ -117,6 +117,7 @@ stages:
       - pdc/rl/history.py
       - pdc/rl/normalizer.py
       - pdc/rl/ppo.py
+      - pdc/rl/recurrent.py
       - pdc/rl/runner.py
       - pdc/rl/progress.py
       - pdc/rl/storage.py
@@ -165,6 +166,12 @@ stages:
       - pdc/envs/terms.py
       - pdc/eval/imitation.py
       - pdc/rl/dagger.py
+      - pdc/rl/runner.py
+      - pdc/rl/ppo.py
+      - pdc/rl/recurrent.py
+      - pdc/rl/storage.py
+      - pdc/rl/actor_critic.py
+      - pdc/rl/vecenv.py
       - pdc/rl/progress.py
       - pdc/rl/checkpoint.py
       - pdc/rl/history.py
@@ -226,6 +233,7 @@ stages:
       - pdc/rl/history.py
       - pdc/rl/normalizer.py
       - pdc/rl/ppo.py
+      - pdc/rl/recurrent.py
       - pdc/rl/runner.py
       - pdc/rl/progress.py
       - pdc/rl/storage.py
@@ -257,6 +265,77 @@ stages:
           cache: false
     plots:
       - metrics/tabletop_state_train.csv:
+          cache: false
+          x: samples
+          y: episode/return
+  train_tabletop:
+    cmd: >-
+      python stages/train_tabletop.py --scene data/processed/kitchens/tabletop
+      --objects data/processed/objects --pregrasps data/processed/pregrasps/pregrasps.npz
+      --motions data/processed/motions/motions.npz --prior models/pulse_x
+      --checkpoints checkpoints/tabletop_${train_tabletop.model.modality}
+      --out models/tabletop_${train_tabletop.model.modality}
+      --metrics metrics/tabletop_${train_tabletop.model.modality}.json
+      --plots metrics/tabletop_${train_tabletop.model.modality}_train.csv
+    deps:
+      - stages/train_tabletop.py
+      - pdc/train/tabletop.py
+      - pdc/train/oracle.py
+      - pdc/train/resume.py
+      - pdc/train/policy_io.py
+      - pdc/train/provenance.py
+      - pdc/envs/tabletop.py
+      - pdc/envs/tabletop_scene.py
+      - pdc/envs/tabletop_terms.py
+      - pdc/envs/tabletop_episodes.py
+      - pdc/envs/tabletop_view.py
+      - pdc/envs/tabletop_visual.py
+      - pdc/envs/schedule.py
+      - pdc/envs/latent.py
+      - pdc/envs/observations.py
+      - pdc/envs/terms.py
+      - pdc/eval/tabletop.py
+      - pdc/vision
+      - pdc/rl/__init__.py
+      - pdc/rl/actor_critic.py
+      - pdc/rl/checkpoint.py
+      - pdc/rl/config.py
+      - pdc/rl/history.py
+      - pdc/rl/normalizer.py
+      - pdc/rl/ppo.py
+      - pdc/rl/recurrent.py
+      - pdc/rl/runner.py
+      - pdc/rl/progress.py
+      - pdc/rl/storage.py
+      - pdc/rl/vecenv.py
+      - pdc/models/__init__.py
+      - pdc/models/mlp.py
+      - pdc/models/visual.py
+      - pdc/models/pulse.py
+      - pdc/sim
+      - pdc/humanoid
+      - pdc/assets/mjcf.py
+      - pdc/scenes/load.py
+      - pdc/data/motionlib.py
+      - pdc/data/rotations.py
+      - pdc/config.py
+      - pdc/io.py
+      - data/processed/kitchens/tabletop
+      - data/processed/objects
+      - data/processed/pregrasps/pregrasps.npz
+      - data/processed/motions/motions.npz
+      - models/pulse_x
+    params:
+      - train_tabletop
+    outs:
+      - checkpoints/tabletop_${train_tabletop.model.modality}:
+          persist: true   # resume from here; delete it to train from scratch
+      - models/tabletop_${train_tabletop.model.modality}
+    metrics:
+      - metrics/tabletop_${train_tabletop.model.modality}.json:
+          cache: false
+    plots:
+      - metrics/tabletop_${train_tabletop.model.modality}_train.csv:
           cache: false
           x: samples
           y: episode/return

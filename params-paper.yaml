@@ -10,6 +10,7 @@ mini_data:
   amass: true
   grab: true
   table_height: 0.9
+  random_reaches: 12
 retarget:
   seed: 0
   fps: 30.0
@@ -199,3 +200,39 @@ train_oracle:
   model: {actor_hidden: [2048, 1024, 512], critic_hidden: [2048, 1024, 512], activation: silu}
   ppo: {horizon: 32, gamma: 0.99, lam: 0.95, clip: 0.2, lr: 0.00002, desired_kl: 0.0, epochs: 5, minibatches: 4, action_sigma: 0.36}
   runner: {iterations: 100000, save_every: 500, keep_checkpoints: 5, seed: 0}
+train_tabletop:
+  seed: 0
+  num_envs: 192
+  num_threads: 0
+  torch_threads: 0
+  substeps: 4
+  eval_rounds: 4
+  eval_seed: 1
+  init_mean_pose: true
+  log_frames: 8
+  env:
+    split: train
+    action_space: latent
+    contact_start_s: 2.0
+    carry_s: 2.0
+    release_s: 1.0
+    goal_period_s: 2.0
+    rewards:
+      approach: {weight: 5.0, params: {radius: 0.2}}
+      pregrasp: {weight: 1.0, params: {radius: 0.2, w_pos: 0.5, w_rot: 0.3, k_pos: 100.0, k_rot: 100.0}}
+      object: {weight: 1.0, params: {k: 5.0}}
+      release: {weight: 1.0, params: {}}
+      look_at: {weight: 0.1, params: {}}
+  model:
+    modality: stereo
+    image_size: 80
+    cnn_channels: [32, 32, 32]
+    cnn_kernels: [5, 3, 3]
+    cnn_features: 128
+    gru_hidden: 128
+    mlp_hidden: [2048, 2048, 1024, 1024, 512, 512]
+    critic_hidden: [2048, 1024, 512]
+    activation: silu
+    recurrent: true
+  ppo: {horizon: 32, seq_len: 16, gamma: 0.99, lam: 0.95, clip: 0.2, lr: 0.00002, desired_kl: 0.0, epochs: 5, minibatches: 4, action_sigma: 0.36}
+  runner: {iterations: 800000, save_every: 1000, keep_checkpoints: 5, seed: 0}

@@ -7,6 +7,7 @@ mini_data:
   amass: true
   grab: true
   table_height: 0.9     # m, GRAB table top
+  random_reaches: 12    # extra reaching clips to random points (what the latent prior encodes)
 
 retarget:
   seed: 0
@@ -36,6 +37,7 @@ train_imitator:
     max_episode_steps: 300
     termination_distance: 0.25
     action_scale: 1.0
+    residual_actions: true  # PD targets = next reference pose + action (docs/imitation.md)
   model:
     actor_hidden: [256, 256]
     critic_hidden: [256, 256]
@@ -97,6 +99,7 @@ distill_prior:
   torch_threads: 1          # tiny networks on a shared CPU: one intra-op thread is fastest
   init_mean_pose: true
   init_normalizer_from_teacher: true
+  reset_pose_noise: 0.08    # rad, joint noise at each reset (the latent must carry the goal)
   model:
     latent_dim: 48
     encoder_hidden: [512, 256]
@@ -105,7 +108,7 @@ distill_prior:
     activation: silu
     residual_encoder: true
   dagger:
-    iterations: 60
+    iterations: 120
     horizon: 32
     epochs: 4
     minibatches: 4
@@ -115,8 +118,8 @@ distill_prior:
     keep_checkpoints: 2
     seed: 0
   loss:
-    kl_weight_start: 0.001
-    kl_weight_end: 0.01
+    kl_weight_start: 0.0001
+    kl_weight_end: 0.001
     kl_anneal_iterations: 20
     smooth_weight: 0.005
   standing:
@@ -197,5 +200,59 @@ train_oracle:
   runner:
     iterations: 40
     save_every: 10
+    keep_checkpoints: 2
+    seed: 0
+
+# Visual tabletop policy (docs/tabletop_visual.md): CNN(-Siamese)-GRU-MLP from the agent's view,
+# recurrent PPO, asymmetric critic. Mini scale: a few minutes on 2 cores; paper: params-paper.yaml.
+train_tabletop:
+  seed: 0
+  num_envs: 16
+  num_threads: 0
+  torch_threads: 1
+  substeps: 4
+  eval_rounds: 1
+  eval_seed: 1
+  init_mean_pose: true
+  log_frames: 4
+  env:
+    split: train
+    action_space: latent      # latent (PULSE-X) | joints (ablation)
+    contact_start_s: 2.0
+    carry_s: 2.0
+    release_s: 1.0
+    goal_period_s: 2.0
+    rewards:
+      approach: {weight: 5.0, params: {radius: 0.2}}
+      pregrasp: {weight: 1.0, params: {radius: 0.2, w_pos: 0.5, w_rot: 0.3, k_pos: 100.0,
+                                       k_rot: 100.0}}
+      object: {weight: 1.0, params: {k: 5.0}}
+      release: {weight: 1.0, params: {}}
+      look_at: {weight: 0.1, params: {}}   # ablation: weight 0
+  model:
+    modality: stereo          # rgb (128 px) | rgbd (100 px) | stereo (2 x 80 px)
+    image_size: 80            # ablation: resolution
+    cnn_channels: [32, 32, 32]
+    cnn_kernels: [5, 3, 3]
+    cnn_features: 128
+    gru_hidden: 128
+    mlp_hidden: [256, 256]    # paper: [2048, 2048, 1024, 1024, 512, 512]
+    critic_hidden: [256, 256]
+    activation: silu
+    recurrent: true
+  ppo:
+    horizon: 32
+    seq_len: 16
+    gamma: 0.99
+    lam: 0.95
+    clip: 0.2
+    lr: 0.0003
+    desired_kl: 0.0
+    epochs: 4
+    minibatches: 4
+    action_sigma: 0.36        # the paper's
+  runner:
+    iterations: 12
+    save_every: 4
     keep_checkpoints: 2
     seed: 0

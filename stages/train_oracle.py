@@ -17,18 +17,10 @@ import sys
 from pathlib import Path
 
 from pdc.config import load_section
-from pdc.train.oracle import OutputPaths, TabletopPaths, TrainOracleConfig, train_oracle
+from pdc.train.oracle import (OutputPaths, TabletopPaths, TrainOracleConfig, add_input_flags,
+                              train_oracle)
 from pdc.train.resume import CheckpointMismatch
 
-
-def add_input_flags(parser: argparse.ArgumentParser) -> None:
-    """The inputs every tabletop training stage reads (defaults: the dvc.yaml paths)."""
-    d = TabletopPaths.mini()
-    parser.add_argument("--scene", default=str(d.scene))
-    parser.add_argument("--objects", default=str(d.objects))
-    parser.add_argument("--pregrasps", default=str(d.pregrasps))
-    parser.add_argument("--motions", default=str(d.motions))
-    parser.add_argument("--prior", default=str(d.prior), help="the PULSE-X model folder")
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__,
@@ -43,9 +35,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(message)s")
     cfg = load_section(TrainOracleConfig, "train_oracle", args.params)
-    inputs = TabletopPaths(scene=Path(args.scene), objects=Path(args.objects),
-                           pregrasps=Path(args.pregrasps), motions=Path(args.motions),
-                           prior=Path(args.prior))
+    inputs = TabletopPaths.from_args(args)
     out = OutputPaths(checkpoints=Path(args.checkpoints), model_dir=Path(args.out),
                       metrics=Path(args.metrics), plots=Path(args.plots))
     try:

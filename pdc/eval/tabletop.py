@@ -39,12 +39,32 @@ def summarize(records: list[dict]) -> dict:
     return out
 
 
+class RecurrentPolicy:
+    """A recurrent model's deterministic action with its hidden state carried between calls
+    (``model.step(obs, hidden) -> (mean, hidden)``, ``model.initial_hidden(n)``), zeroed where
+    ``reset`` says an episode ended."""
+
+    def __init__(self, model, num_envs: int):
+        self.model = model
+        self.hidden = model.initial_hidden(num_envs)
+
+    def __call__(self, obs) -> torch.Tensor:
+        with torch.no_grad():
+            mean, self.hidden = self.model.step(obs, self.hidden)
+        return mean
+
+    def reset(self, done: torch.Tensor) -> None:
+        self.hidden = torch.where(done[:, None], torch.zeros_like(self.hidden), self.hidden)
+
+
 def evaluate_tabletop(env, policy: Callable[[torch.Tensor], torch.Tensor], rounds: int = 2,
                       seed: int = 0) -> dict:
     """``rounds`` episodes per env (``rounds * num_envs`` in all) with ``policy`` (obs ->
     actions, no noise) from a fixed seed: each round resets every env and records each env's
     first finished episode, so short (failed) episodes are not over-counted. Returns
-    ``{"summary": ..., "episodes": [records]}``. The env's own generator is put back after."""
+    ``{"summary": ..., "episodes": [records]}``. The env's own generator is put back after.
+    A policy with memory (``RecurrentPolicy``) has ``reset(done [N] bool)`` called at every
+    env reset and after every step."""
     original = env.rng
     env.rng = np.random.default_rng(seed)
     tracker = env.tracker
@@ -53,10 +73,15 @@ def evaluate_tabletop(env, policy: Callable[[torch.Tensor], torch.Tensor], round
         for _ in range(rounds):
             tracker.records = []
             obs = env.reset()
+            reset = getattr(policy, "reset", None)
+            if reset is not None:
+                reset(torch.ones(env.num_envs, dtype=torch.bool))
             seen = np.zeros(env.num_envs, bool)
             while not seen.all():
                 with torch.no_grad():
-                    obs, *_ = env.step(policy(obs))
+                    obs, _, terminated, truncated, _ = env.step(policy(obs))
+                if reset is not None:
+                    reset(terminated | truncated)
                 for r in tracker.records:
                     if not seen[r["env"]]:
                         seen[r["env"]] = True

@@ -76,6 +76,24 @@ class TabletopPaths:
                    motions=Path("data/processed/motions/motions.npz"),
                    prior=Path("models/pulse_x"))
 
+    @classmethod
+    def from_args(cls, args) -> "TabletopPaths":
+        """From the flags of ``add_input_flags``."""
+        return cls(scene=Path(args.scene), objects=Path(args.objects),
+                   pregrasps=Path(args.pregrasps), motions=Path(args.motions),
+                   prior=Path(args.prior))
+
+
+def add_input_flags(parser) -> None:
+    """The inputs every tabletop training stage reads, as argparse flags (defaults: the
+    dvc.yaml paths, ``TabletopPaths.mini``)."""
+    d = TabletopPaths.mini()
+    parser.add_argument("--scene", default=str(d.scene))
+    parser.add_argument("--objects", default=str(d.objects))
+    parser.add_argument("--pregrasps", default=str(d.pregrasps))
+    parser.add_argument("--motions", default=str(d.motions))
+    parser.add_argument("--prior", default=str(d.prior), help="the PULSE-X model folder")
+
 
 @dataclass(frozen=True)
 class OutputPaths:
