@@ -100,6 +100,10 @@ distill_prior:
   init_mean_pose: true
   init_normalizer_from_teacher: true
   reset_pose_noise: 0.08    # rad, joint noise at each reset (the latent must carry the goal)
+  reference_noise:          # smooth random arm offsets on the references (docs/prior.md);
+    sd: 0.0                 # rad; 0.4 doubles the decoder's gain but costs 55 mm E_mpjpe
+    hold: 20                # frames between keyframes
+    termination_distance: 0.6
   model:
     latent_dim: 48
     encoder_hidden: [512, 256]
@@ -107,6 +111,7 @@ distill_prior:
     prior_hidden: [512, 256]
     activation: silu
     residual_encoder: true
+    encoder_log_sigma_init: 0.0   # -3 with reference_noise (docs/prior.md)
   dagger:
     iterations: 120
     horizon: 32
@@ -122,6 +127,7 @@ distill_prior:
     kl_weight_end: 0.001
     kl_anneal_iterations: 20
     smooth_weight: 0.005
+    free_bits: 0.0            # nats per latent dim left unpenalised (0.25 with reference_noise)
   standing:
     num_steps: 150          # 5 s at 30 Hz
     fall_head_height: 0.9   # m (standing head: ~1.5 m)

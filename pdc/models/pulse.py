@@ -48,6 +48,8 @@ class PulseConfig:
     log_sigma_min: float = -5.0
     log_sigma_max: float = 1.0  # sigma <= e, variance <= e^2 (PULSE clamps the variance)
     obs_clip: float = 5.0  # normalised inputs are clipped to +-obs_clip
+    encoder_log_sigma_init: float = 0.0  # the encoder's first log-sigma (-3: sigma 0.05, so
+    # its mean is heard over the sampling noise from the start; 0: sigma 1)
 
 
 class Gaussian(NamedTuple):
@@ -88,6 +90,8 @@ class Pulse(nn.Module):
         self.prior = mlp(proprio_dim, tuple(cfg.prior_hidden), 2 * lat, act, 0.01, generator)
         self.decoder = mlp(proprio_dim + lat, tuple(cfg.decoder_hidden), act_dim, act, 0.01,
                            generator)
+        with torch.no_grad():
+            self.encoder[-1].bias[lat:] = cfg.encoder_log_sigma_init
         self.proprio_norm = RunningNorm(proprio_dim, cfg.obs_clip)
         self.goal_norm = RunningNorm(goal_dim, cfg.obs_clip)
 

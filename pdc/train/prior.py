@@ -33,11 +33,14 @@ from tqdm import tqdm
 
 from pdc.config import from_dict
 from pdc.data.motionlib import MotionLibrary
+from pdc.envs.reference_noise import (ReferenceFK, arm_dofs, perturbed_reference,
+                                      smooth_offsets)
 from pdc.envs.latent import LatentActions, proprioception_of, split_imitation_obs
 from pdc.eval.imitation import evaluate_imitation
 from pdc.humanoid import skeleton as sk
+from pdc.humanoid.builder import HumanoidConfig, build_model
 from pdc.io import write_json
-from pdc.models.pulse import Pulse, PulseConfig, kl_diag_gaussians, save_pulse
+from pdc.models.pulse import Gaussian, Pulse, PulseConfig, save_pulse
 from pdc.rl import checkpoint as ckpt
 from pdc.rl.dagger import (DaggerCollector, DaggerConfig, LabelledRollout, env_minibatches,
                            linear_schedule)
@@ -58,6 +61,7 @@ class DistillLossConfig:
     kl_weight_end: float = 0.01  # ... linearly to this at kl_anneal_iterations, then held
     kl_anneal_iterations: int = 20
     smooth_weight: float = 0.005  # alpha, temporal smoothness of the posterior mean (0: off)
+    free_bits: float = 0.0  # nats per latent dim: KL below this is not penalised (0: off)
 
 
 @dataclass(frozen=True)
@@ -68,6 +72,16 @@ class StandingConfig:
     fall_head_height: float = 0.9  # m: fallen once the head is below this (standing: ~1.5 m)
     start_head_height: float = 1.3  # m: starts are clips' first frames with the head above
     random_sigma: float = 0.3  # std of the Gaussian random-action baseline N(0, sigma)
+
+
+@dataclass(frozen=True)
+class ReferenceNoiseConfig:
+    """Smooth random arm offsets on the references DAgger tracks (``pdc.envs.reference_noise``),
+    redrawn every iteration; sd 0 turns it off."""
+
+    sd: float = 0.0  # rad, std of the keyframe offsets of every shoulder, elbow, wrist hinge
+    hold: int = 20  # frames between keyframes (2/3 s at 30 Hz)
+    termination_distance: float = 0.6  # m, while distilling with perturbed references
 
 
 @dataclass(frozen=True)
@@ -82,6 +96,7 @@ class DistillPriorConfig:
     init_normalizer_from_teacher: bool = True  # start the input statistics at the teacher's
     reset_pose_noise: float = 0.0  # rad: episodes start this far (std) off the reference pose,
     # so the goal tells the student something its proprioception does not (docs/prior.md)
+    reference_noise: ReferenceNoiseConfig = field(default_factory=ReferenceNoiseConfig)
     model: PulseConfig = field(default_factory=PulseConfig)
     dagger: DaggerConfig = field(default_factory=DaggerConfig)
     loss: DistillLossConfig = field(default_factory=DistillLossConfig)
@@ -109,11 +124,13 @@ def distill_loss(model: Pulse, proprio: torch.Tensor, goal: torch.Tensor, labels
     q = model.encode(proprio, goal, prior)
     actions = model.decode(proprio, q.sample(noise))
     action = (actions - labels).square().sum(-1).mean()
-    kl = kl_diag_gaussians(q, prior).mean()
+    kl_dims = _kl_per_dim(q, prior).reshape(-1, q.mean.shape[-1]).mean(0)  # [latent]
+    kl = kl_dims.sum()
+    penalised = kl_dims.clamp(min=cfg.free_bits).sum() if cfg.free_bits > 0 else kl
     pairs = (~first[1:]).float()  # step t-1 and t belong to one episode
     diff = (q.mean[1:] - q.mean[:-1]).square().sum(-1)
     smooth = (diff * pairs).sum() / pairs.sum().clamp(min=1.0)
-    total = action + kl_weight * kl + cfg.smooth_weight * smooth
+    total = action + kl_weight * penalised + cfg.smooth_weight * smooth
     parts = {"loss/action": action.item(), "loss/kl": kl.item(), "loss/smooth": smooth.item(),
              "loss/total": total.item()}
     parts["loss/action_mse"] = parts["loss/action"] / labels.shape[-1]
@@ -139,6 +156,13 @@ class AbsoluteTeacher(torch.nn.Module):
         return actions
 
 
+def _kl_per_dim(q: Gaussian, p: Gaussian) -> torch.Tensor:
+    """KL(q || p) per latent dimension [..., latent] (``kl_diag_gaussians`` before its sum)."""
+    var_ratio = (2.0 * (q.log_sigma - p.log_sigma)).exp()
+    mahal = (q.mean - p.mean).square() * (-2.0 * p.log_sigma).exp()
+    return p.log_sigma - q.log_sigma + 0.5 * (var_ratio + mahal) - 0.5
+
+
 # -- the DAgger loop ----------------------------------------------------------------------------
 class PriorTrainer:
     """Student, optimiser, collector and counters; ``learn`` runs to ``cfg.dagger.iterations``
@@ -153,7 +177,28 @@ class PriorTrainer:
         self.generator = torch.Generator().manual_seed(cfg.dagger.seed)
         self.collector = DaggerCollector(env)
         self.iteration = self.samples = 0
+        self.reference = None
+        if cfg.reference_noise.sd > 0:
+            self.reference = dict(env._ref)  # the library's, restored for evaluation
+            self.fk = ReferenceFK(build_model(HumanoidConfig()), env.sim.layout)
+            self.fk_base = self.fk(env._ref, env._ref["dof_pos"], env._ref["dof_vel"])
+            self.arm = arm_dofs(sk.DOF_NAMES)
         self.resumed_from = self.resume()
+
+    def perturb_reference(self) -> None:
+        """Redraw the arm offsets of the references (from the seed and the iteration, so a
+        resumed run draws the same) and restart every episode on them."""
+        rn, env = self.cfg.reference_noise, self.env
+        rng = np.random.default_rng([self.cfg.seed, 17, self.iteration])
+        offsets = smooth_offsets(rng, len(self.reference["dof_pos"]), len(self.arm), rn.sd,
+                                 rn.hold)
+        env._ref = perturbed_reference(self.fk, self.fk_base, self.reference, self.arm, offsets,
+                                       env.lib.fps, env.ctrl_lo, env.ctrl_hi)
+        self.collector.obs = None  # the reference jumped: every env restarts
+
+    def restore_reference(self) -> None:
+        if self.reference is not None:
+            self.env._ref = self.reference
 
     def student_act(self, obs: torch.Tensor) -> torch.Tensor:
         """The rollout action: D(s_p, z), z ~ q(z | s_p, s_g) (sampled, for exploration)."""
@@ -206,6 +251,8 @@ class PriorTrainer:
                 kl_weight = linear_schedule(lc.kl_weight_start, lc.kl_weight_end,
                                             lc.kl_anneal_iterations, self.iteration)
                 t0 = time.perf_counter()
+                if self.reference is not None:
+                    self.perturb_reference()
                 rollout, stats = self.collector.collect(d.horizon, self.student_act,
                                                         self.teacher_act)
                 t1 = time.perf_counter()
@@ -367,6 +414,9 @@ def build_trainer(cfg: DistillPriorConfig, paths: PriorPaths
     library = MotionLibrary.load(paths.motions)
     env_cfg = dataclasses.replace(teacher_cfg.env, residual_actions=False,  # students: absolute
                                   reset_pose_noise=cfg.reset_pose_noise)
+    if cfg.reference_noise.sd > 0:  # perturbed references: let the teacher pull the arms back
+        env_cfg = dataclasses.replace(env_cfg,
+                                      termination_distance=cfg.reference_noise.termination_distance)
     env = make_env(dataclasses.replace(teacher_cfg, env=env_cfg, num_envs=cfg.num_envs,
                                        seed=cfg.seed, num_threads=cfg.num_threads), library)
     teacher = AbsoluteTeacher(policy, env, teacher_cfg.env.residual_actions)
@@ -380,6 +430,7 @@ def build_trainer(cfg: DistillPriorConfig, paths: PriorPaths
     resolved = {"distill_prior": dataclasses.asdict(cfg), "obs_dim": env.obs_dim,
                 "teacher": str(paths.teacher), "teacher_revision": teacher_resolved["revision"],
                 "teacher_sha256": _sha256(paths.teacher / "policy.pt"),
+                "teacher_termination_distance": teacher_cfg.env.termination_distance,
                 "motions": str(paths.motions), "revision": git_revision(),
                 "pulse": {"config": dataclasses.asdict(cfg.model),
                           "proprio_dim": model.proprio_dim, "goal_dim": model.goal_dim,
@@ -404,7 +455,9 @@ def distill_prior(cfg: DistillPriorConfig, paths: PriorPaths) -> dict:
     train_seconds = time.perf_counter() - start
 
     model.eval()
-    env.cfg = dataclasses.replace(env.cfg, reset_pose_noise=0.0)  # evaluate from the reference
+    trainer.restore_reference()  # evaluate on the library, from the reference, PHC's termination
+    env.cfg = dataclasses.replace(env.cfg, reset_pose_noise=0.0,
+                                  termination_distance=teacher_termination(resolved))
     student = evaluate_imitation(env, lambda obs: model(*split_imitation_obs(obs)))
     teacher_eval = evaluate_imitation(env, teacher.action_mean)
     save_pulse(paths.model_dir, model, resolved)
@@ -426,6 +479,11 @@ def distill_prior(cfg: DistillPriorConfig, paths: PriorPaths) -> dict:
         ckpt.atomic_write(paths.plots, lambda f: f.write(history.read_bytes()))
     env.sim.close()
     return metrics
+
+
+def teacher_termination(resolved: dict) -> float:
+    """The teacher's termination distance (m), from the resolved distillation config."""
+    return float(resolved["teacher_termination_distance"])
 
 
 def _sha256(path: Path) -> str:
