@@ -117,6 +117,27 @@ def make_tabletop_env(env_cfg: TabletopConfig, num_envs: int, substeps: int, num
     return TabletopEnv(cfg, scene, library, sim, np.random.default_rng(seed), latent)
 
 
+def train_resumable(env, policy, cfg, section: str, resolved: dict,
+                    checkpoints: Path) -> tuple[Runner, float]:
+    """PPO on ``env`` with ``cfg.ppo`` / ``cfg.runner`` in ``checkpoints`` (checkpoints,
+    TensorBoard, history.csv), continuing the newest checkpoint there if its params match
+    (``check_resumable``); the runner and this run's training seconds."""
+    check_resumable(checkpoints, cfg, section)
+    try:
+        runner = Runner(env, policy, cfg.ppo, cfg.runner, checkpoints,
+                        log_dir=checkpoints / "tensorboard",
+                        history_path=checkpoints / "history.csv", config=resolved)
+    except (RuntimeError, KeyError, ValueError) as exc:
+        raise CheckpointMismatch(f"{checkpoints}: cannot resume from this checkpoint "
+                                 f"folder ({exc}); delete the folder to start over") from exc
+    if runner.resumed_from:
+        log.info("resumed from %s (iteration %d, %d samples)", runner.resumed_from,
+                 runner.iteration, runner.samples)
+    start = time.perf_counter()
+    runner.learn()
+    return runner, time.perf_counter() - start
+
+
 def make_policy(cfg: TrainOracleConfig, obs_dim: int, act_dim: int) -> MLPActorCritic:
     generator = torch.Generator().manual_seed(cfg.seed)
     return MLPActorCritic.from_configs(obs_dim, act_dim, cfg.model, cfg.ppo, generator=generator)
@@ -145,20 +166,8 @@ def train_oracle(cfg: TrainOracleConfig, inputs: TabletopPaths, out: OutputPaths
                 "act_dim": env.act_dim, "objects": env.scene.grasps.objects,
                 "inputs": {k: str(v) for k, v in dataclasses.asdict(inputs).items()},
                 "revision": git_revision()}
-    check_resumable(out.checkpoints, cfg, "train_oracle")
-    try:
-        runner = Runner(env, policy, cfg.ppo, cfg.runner, out.checkpoints,
-                        log_dir=out.checkpoints / "tensorboard",
-                        history_path=out.checkpoints / "history.csv", config=resolved)
-    except (RuntimeError, KeyError, ValueError) as exc:
-        raise CheckpointMismatch(f"{out.checkpoints}: cannot resume from this checkpoint "
-                                 f"folder ({exc}); delete the folder to start over") from exc
-    if runner.resumed_from:
-        log.info("resumed from %s (iteration %d, %d samples)", runner.resumed_from,
-                 runner.iteration, runner.samples)
-    start = time.perf_counter()
-    runner.learn()
-    train_seconds = time.perf_counter() - start
+    runner, train_seconds = train_resumable(env, policy, cfg, "train_oracle", resolved,
+                                            out.checkpoints)
 
     policy.eval()
     result = evaluate_tabletop(env, deterministic(policy), cfg.eval_rounds, cfg.eval_seed)

@@ -13,8 +13,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import logging
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -28,14 +26,9 @@ from pdc.eval.tabletop import RecurrentPolicy, evaluate_tabletop
 from pdc.io import write_json
 from pdc.models.visual import VisualActorCritic, VisualPolicyConfig
 from pdc.rl.config import PPOConfig, RunnerConfig
-from pdc.rl.runner import Runner
-from pdc.train.oracle import OutputPaths, TabletopPaths, make_tabletop_env
+from pdc.train.oracle import OutputPaths, TabletopPaths, make_tabletop_env, train_resumable
 from pdc.train.policy_io import copy_history, load_policy, save_policy
 from pdc.train.provenance import git_revision
-from pdc.train.resume import CheckpointMismatch, check_resumable
-
-log = logging.getLogger(__name__)
-
 
 def _visual_ppo() -> PPOConfig:
     return PPOConfig(action_sigma=0.36, lr=2e-5, gamma=0.99, clip=0.2, seq_len=16)
@@ -115,20 +108,8 @@ def train_tabletop(cfg: TrainTabletopConfig, inputs: TabletopPaths, out: OutputP
                 "objects": env.scene.grasps.objects,
                 "inputs": {k: str(v) for k, v in dataclasses.asdict(inputs).items()},
                 "revision": git_revision()}
-    check_resumable(out.checkpoints, cfg, "train_tabletop")
-    try:
-        runner = Runner(env, policy, cfg.ppo, cfg.runner, out.checkpoints,
-                        log_dir=out.checkpoints / "tensorboard",
-                        history_path=out.checkpoints / "history.csv", config=resolved)
-    except (RuntimeError, KeyError, ValueError) as exc:
-        raise CheckpointMismatch(f"{out.checkpoints}: cannot resume from this checkpoint "
-                                 f"folder ({exc}); delete the folder to start over") from exc
-    if runner.resumed_from:
-        log.info("resumed from %s (iteration %d, %d samples)", runner.resumed_from,
-                 runner.iteration, runner.samples)
-    start = time.perf_counter()
-    runner.learn()
-    train_seconds = time.perf_counter() - start
+    runner, train_seconds = train_resumable(env, policy, cfg, "train_tabletop", resolved,
+                                            out.checkpoints)
 
     policy.eval()
     result = evaluate_tabletop(env, evaluator(policy, env.num_envs), cfg.eval_rounds,
