@@ -160,6 +160,7 @@ stages:
       - pdc/train/policy_io.py
       - pdc/train/provenance.py
       - pdc/envs/latent.py
+      - pdc/envs/reference_noise.py
       - pdc/envs/imitation.py
       - pdc/envs/imitation_terms.py
       - pdc/envs/observations.py

@@ -209,8 +209,8 @@ train_oracle:
     keep_checkpoints: 2
     seed: 0
 
-# Visual tabletop policy (docs/tabletop_visual.md): CNN(-Siamese)-GRU-MLP from the agent's view,
-# recurrent PPO, asymmetric critic. Mini scale: a few minutes on 2 cores; paper: params-paper.yaml.
+# Visual tabletop policy (docs/visual_policy.md): CNN(-Siamese)-GRU-MLP from the agent's view,
+# recurrent PPO, asymmetric critic. Mini scale: about 6 minutes on 2 cores; paper: params-paper.yaml.
 train_tabletop:
   seed: 0
   num_envs: 16
