@@ -166,6 +166,7 @@ stages:
       - pdc/envs/observations.py
       - pdc/envs/terms.py
       - pdc/eval/imitation.py
+      - pdc/eval/standing.py
       - pdc/rl/dagger.py
       - pdc/rl/runner.py
       - pdc/rl/ppo.py

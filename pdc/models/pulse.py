@@ -63,14 +63,19 @@ class Gaussian(NamedTuple):
         return self.mean + self.log_sigma.exp() * noise
 
 
-def kl_diag_gaussians(q: Gaussian, p: Gaussian) -> torch.Tensor:
-    """KL(q || p) of two diagonal Gaussians, summed over the last axis: [...]
+def kl_per_dim(q: Gaussian, p: Gaussian) -> torch.Tensor:
+    """KL(q || p) of two diagonal Gaussians per latent dimension: [..., latent_dim]
 
-    sum_i  log(sigma_p / sigma_q) + (sigma_q^2 + (mu_q - mu_p)^2) / (2 sigma_p^2) - 1/2
+    log(sigma_p / sigma_q) + (sigma_q^2 + (mu_q - mu_p)^2) / (2 sigma_p^2) - 1/2
     """
     var_ratio = (2.0 * (q.log_sigma - p.log_sigma)).exp()
     mahal = (q.mean - p.mean).square() * (-2.0 * p.log_sigma).exp()
-    return (p.log_sigma - q.log_sigma + 0.5 * (var_ratio + mahal) - 0.5).sum(-1)
+    return p.log_sigma - q.log_sigma + 0.5 * (var_ratio + mahal) - 0.5
+
+
+def kl_diag_gaussians(q: Gaussian, p: Gaussian) -> torch.Tensor:
+    """KL(q || p) summed over the last axis: [...] (``kl_per_dim`` summed)."""
+    return kl_per_dim(q, p).sum(-1)
 
 
 class Pulse(nn.Module):

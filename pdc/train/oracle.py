@@ -175,23 +175,30 @@ def train_oracle(cfg: TrainOracleConfig, inputs: TabletopPaths, out: OutputPaths
                "iterations": runner.iteration, "samples": runner.samples,
                "train_seconds_this_run": round(train_seconds, 1),
                "unstable_resets": env.sim.num_unstable}
+    write_outputs(out, policy, resolved, metrics, result["episodes"],
+                  "# tabletop state oracle\n\n"
+                  "- `policy.pt`: the policy's state dict (observation normaliser included); "
+                  "build it with `pdc.train.oracle.load_oracle(folder)`.\n"
+                  "- `config.json`: the resolved params section, obs/act sizes, objects, git "
+                  "revision.\n")
+    env.close()
+    env.sim.close()
+    return metrics
+
+
+def write_outputs(out: OutputPaths, policy, resolved: dict, metrics: dict, episodes: list,
+                  readme_head: str) -> None:
+    """A tabletop stage's outputs: the metrics, the model folder (``readme_head`` then the
+    evaluation lines of its README), the evaluation episodes and the training curve."""
     write_json(out.metrics, metrics)
-    save_policy(out.model_dir, policy, resolved,
-                "# tabletop state oracle\n\n"
-                "- `policy.pt`: the policy's state dict (observation normaliser included); build "
-                "it with `pdc.train.oracle.load_oracle(folder)`.\n"
-                "- `config.json`: the resolved params section, obs/act sizes, objects, git "
-                "revision.\n"
+    save_policy(out.model_dir, policy, resolved, readme_head +
                 "- `eval_episodes.json`: every evaluation episode (deterministic policy, fixed "
                 "seed).\n"
                 f"- success rate {metrics['success_rate']:.3f}, pre-grasp distance at contact "
                 f"start {metrics['pregrasp_distance_m']:.3f} m after {metrics['samples']} "
                 "samples.\n")
-    write_json(out.model_dir / "eval_episodes.json", result["episodes"])
+    write_json(out.model_dir / "eval_episodes.json", episodes)
     copy_history(out.checkpoints / "history.csv", out.plots)
-    env.close()
-    env.sim.close()
-    return metrics
 
 
 def load_oracle(folder: str | Path) -> tuple[MLPActorCritic, dict]:

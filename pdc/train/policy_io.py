@@ -29,16 +29,17 @@ def save_policy(folder: Path, policy: torch.nn.Module, resolved: dict, readme: s
 
 
 def load_policy(folder: str | Path, section: str, config_cls: type,
-                make_policy: Callable) -> tuple[torch.nn.Module, dict]:
+                make_policy: Callable, extra: tuple[str, ...] = ()) -> tuple[torch.nn.Module, dict]:
     """The policy of a model folder (eval mode) and its resolved config: the params section
-    ``section`` is rebuilt as ``config_cls`` and ``make_policy(cfg, obs_dim, act_dim)`` makes
-    the network the weights load into."""
+    ``section`` is rebuilt as ``config_cls`` and ``make_policy(cfg, obs_dim, act_dim, *[resolved
+    [k] for k in extra])`` makes the network the weights load into."""
     folder = Path(folder)
     if not (folder / WEIGHTS).is_file():
         raise FileNotFoundError(f"{folder}: no {WEIGHTS} (run `dvc repro {section}`)")
     resolved = json.loads((folder / "config.json").read_text())
     cfg = from_dict(config_cls, resolved[section], f"{folder}/config.json")
-    policy = make_policy(cfg, resolved["obs_dim"], resolved["act_dim"])
+    policy = make_policy(cfg, resolved["obs_dim"], resolved["act_dim"],
+                         *(resolved[k] for k in extra))
     policy.load_state_dict(torch.load(folder / WEIGHTS, weights_only=True))
     policy.eval()
     return policy, resolved

@@ -24,7 +24,6 @@ import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 import torch
@@ -35,12 +34,14 @@ from pdc.config import from_dict
 from pdc.data.motionlib import MotionLibrary
 from pdc.envs.reference_noise import (ReferenceFK, arm_dofs, perturbed_reference,
                                       smooth_offsets)
-from pdc.envs.latent import LatentActions, proprioception_of, split_imitation_obs
+from pdc.envs.latent import LatentActions, split_imitation_obs
 from pdc.eval.imitation import evaluate_imitation
+from pdc.eval.standing import (StandingConfig, standing_comparison, standing_starts,  # noqa: F401
+                               steps_until_fall)
 from pdc.humanoid import skeleton as sk
 from pdc.humanoid.builder import HumanoidConfig, build_model
 from pdc.io import write_json
-from pdc.models.pulse import Gaussian, Pulse, PulseConfig, save_pulse
+from pdc.models.pulse import Pulse, PulseConfig, kl_per_dim, save_pulse
 from pdc.rl import checkpoint as ckpt
 from pdc.rl.dagger import (DaggerCollector, DaggerConfig, LabelledRollout, env_minibatches,
                            linear_schedule)
@@ -52,7 +53,6 @@ from pdc.train.imitator import (CheckpointMismatch, TrainImitatorConfig, load_im
 from pdc.train.provenance import git_revision
 
 log = logging.getLogger(__name__)
-HEAD = sk.BODY_NAMES.index("Head")
 
 
 @dataclass(frozen=True)
@@ -62,16 +62,6 @@ class DistillLossConfig:
     kl_anneal_iterations: int = 20
     smooth_weight: float = 0.005  # alpha, temporal smoothness of the posterior mean (0: off)
     free_bits: float = 0.0  # nats per latent dim: KL below this is not penalised (0: off)
-
-
-@dataclass(frozen=True)
-class StandingConfig:
-    """The useful-action-space check: steps until the humanoid falls under random actions."""
-
-    num_steps: int = 150  # horizon, policy steps (30 Hz): 5 s
-    fall_head_height: float = 0.9  # m: fallen once the head is below this (standing: ~1.5 m)
-    start_head_height: float = 1.3  # m: starts are clips' first frames with the head above
-    random_sigma: float = 0.3  # std of the Gaussian random-action baseline N(0, sigma)
 
 
 @dataclass(frozen=True)
@@ -124,7 +114,7 @@ def distill_loss(model: Pulse, proprio: torch.Tensor, goal: torch.Tensor, labels
     q = model.encode(proprio, goal, prior)
     actions = model.decode(proprio, q.sample(noise))
     action = (actions - labels).square().sum(-1).mean()
-    kl_dims = _kl_per_dim(q, prior).reshape(-1, q.mean.shape[-1]).mean(0)  # [latent]
+    kl_dims = kl_per_dim(q, prior).reshape(-1, q.mean.shape[-1]).mean(0)  # [latent]
     kl = kl_dims.sum()
     penalised = kl_dims.clamp(min=cfg.free_bits).sum() if cfg.free_bits > 0 else kl
     pairs = (~first[1:]).float()  # step t-1 and t belong to one episode
@@ -154,13 +144,6 @@ class AbsoluteTeacher(torch.nn.Module):
         if self.residual:
             actions = actions + torch.from_numpy(self.env.reference_action()).to(actions)
         return actions
-
-
-def _kl_per_dim(q: Gaussian, p: Gaussian) -> torch.Tensor:
-    """KL(q || p) per latent dimension [..., latent] (``kl_diag_gaussians`` before its sum)."""
-    var_ratio = (2.0 * (q.log_sigma - p.log_sigma)).exp()
-    mahal = (q.mean - p.mean).square() * (-2.0 * p.log_sigma).exp()
-    return p.log_sigma - q.log_sigma + 0.5 * (var_ratio + mahal) - 0.5
 
 
 # -- the DAgger loop ----------------------------------------------------------------------------
@@ -325,72 +308,6 @@ def _log_row(writer: SummaryWriter | None, history: History | None, row: dict, s
         history.append(row)
 
 
-# -- the useful-action-space check --------------------------------------------------------------
-def standing_starts(lib: MotionLibrary, min_head_height: float) -> np.ndarray:
-    """Clips whose first frame stands (head above ``min_head_height`` m): the starts."""
-    heads = lib.frames["body_pos"][lib.clip_start, HEAD, 2]
-    clips = np.flatnonzero(heads >= min_head_height)
-    if clips.size == 0:
-        raise ValueError(f"no clip starts with the head above {min_head_height} m")
-    return clips
-
-
-def steps_until_fall(env, act: Callable[[torch.Tensor], torch.Tensor], clips: np.ndarray,
-                     num_steps: int, fall_head_height: float) -> np.ndarray:
-    """[N] policy steps until each env's head drops below ``fall_head_height`` (or its
-    simulation goes unstable), from the first frames of ``clips`` (in the reference state,
-    cycled over the envs); ``num_steps`` where it stays up. ``act(proprio [N, 868]) ->
-    actions [N, 153]`` (the imitation action convention) is called every step. Drives
-    ``env.sim`` directly (no reference, no termination) and leaves the env to be reset."""
-    n = env.num_envs
-    env.reset_to(np.arange(n), clips[np.arange(n) % len(clips)], np.zeros(n, dtype=np.int64))
-    fell = np.full(n, num_steps, dtype=np.int64)
-    up = np.ones(n, dtype=bool)
-    for t in range(num_steps):
-        with torch.no_grad():
-            actions = act(proprioception_of(env.sim.state()))
-        env.sim.set_targets(env.actions_to_targets(actions.double().numpy()))
-        unstable = env.sim.step()
-        down = up & ((env.sim.state().body_pos[:, HEAD, 2] < fall_head_height) | unstable)
-        fell[down] = t + 1
-        up &= ~down
-        if not up.any():
-            break
-    return fell
-
-
-def standing_comparison(env, latent: LatentActions, lib: MotionLibrary, cfg: StandingConfig,
-                        generator: torch.Generator) -> dict:
-    """Steps until falling under random latents from the prior, z ~ p(z | s_p) decoded (fresh
-    every step), against random PD targets: uniform actions in [-1, 1] and N(0, sigma) (the
-    T-pose plus noise), fresh every step; and, for reference, holding the library's mean pose
-    (PD targets held still, no randomness). Mean steps and the share still up at the end."""
-    a = latent.act_dim
-    mean_pose = torch.from_numpy(env.mean_pose_action()).float()
-
-    def prior(proprio):
-        sigma = latent.prior(proprio).log_sigma.exp()
-        noise = torch.randn(sigma.shape, generator=generator)
-        return latent.actions(proprio, sigma * noise)  # D(mu_p + sigma_p * eps)
-
-    policies = {
-        "prior": prior,
-        "random_uniform": lambda p: 2 * torch.rand((len(p), a), generator=generator) - 1,
-        "random_normal": lambda p: cfg.random_sigma * torch.randn((len(p), a),
-                                                                  generator=generator),
-        "hold_mean_pose": lambda p: mean_pose.expand(len(p), -1),  # a reference, not random
-    }
-    clips = standing_starts(lib, cfg.start_head_height)
-    out: dict = {"num_steps": cfg.num_steps, "fall_head_height": cfg.fall_head_height,
-                 "random_sigma": cfg.random_sigma, "episodes": env.num_envs}
-    for name, act in policies.items():
-        steps = steps_until_fall(env, act, clips, cfg.num_steps, cfg.fall_head_height)
-        out[name] = {"mean_steps": float(steps.mean()),
-                     "still_up_frac": float((steps >= cfg.num_steps).mean())}
-    out["prior_over_uniform"] = out["prior"]["mean_steps"] / out["random_uniform"]["mean_steps"]
-    return out
-
-
 # -- the stage ----------------------------------------------------------------------------------
 def init_normalizers(model: Pulse, teacher: torch.nn.Module) -> None:
     """Start the student's input statistics at the teacher's (its obs = concat(s_p, s_g))."""
@@ -457,7 +374,7 @@ def distill_prior(cfg: DistillPriorConfig, paths: PriorPaths) -> dict:
     model.eval()
     trainer.restore_reference()  # evaluate on the library, from the reference, PHC's termination
     env.cfg = dataclasses.replace(env.cfg, reset_pose_noise=0.0,
-                                  termination_distance=teacher_termination(resolved))
+                                  termination_distance=resolved["teacher_termination_distance"])
     student = evaluate_imitation(env, lambda obs: model(*split_imitation_obs(obs)))
     teacher_eval = evaluate_imitation(env, teacher.action_mean)
     save_pulse(paths.model_dir, model, resolved)
@@ -479,11 +396,6 @@ def distill_prior(cfg: DistillPriorConfig, paths: PriorPaths) -> dict:
         ckpt.atomic_write(paths.plots, lambda f: f.write(history.read_bytes()))
     env.sim.close()
     return metrics
-
-
-def teacher_termination(resolved: dict) -> float:
-    """The teacher's termination distance (m), from the resolved distillation config."""
-    return float(resolved["teacher_termination_distance"])
 
 
 def _sha256(path: Path) -> str:

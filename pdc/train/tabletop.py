@@ -26,8 +26,9 @@ from pdc.eval.tabletop import RecurrentPolicy, evaluate_tabletop
 from pdc.io import write_json
 from pdc.models.visual import VisualActorCritic, VisualPolicyConfig
 from pdc.rl.config import PPOConfig, RunnerConfig
-from pdc.train.oracle import OutputPaths, TabletopPaths, make_tabletop_env, train_resumable
-from pdc.train.policy_io import copy_history, load_policy, save_policy
+from pdc.train.oracle import (OutputPaths, TabletopPaths, make_tabletop_env, train_resumable,
+                              write_outputs)
+from pdc.train.policy_io import load_policy
 from pdc.train.provenance import git_revision
 
 def _visual_ppo() -> PPOConfig:
@@ -122,21 +123,13 @@ def train_tabletop(cfg: TrainTabletopConfig, inputs: TabletopPaths, out: OutputP
                "iterations": runner.iteration, "samples": runner.samples,
                "train_seconds_this_run": round(train_seconds, 1),
                "unstable_resets": env.sim.num_unstable}
-    write_json(out.metrics, metrics)
-    save_policy(out.model_dir, policy, resolved,
-                f"# visual tabletop policy ({cfg.model.modality}, {cfg.model.size} px)\n\n"
-                "- `policy.pt`: `pdc.models.visual.VisualActorCritic` state dict (proprio and "
-                "critic normalisers included); build it with "
-                "`pdc.train.tabletop.load_tabletop_policy(folder)`.\n"
-                "- `config.json`: the resolved `train_tabletop` section, sizes, objects, git "
-                "revision.\n"
-                "- `eval_episodes.json`: every evaluation episode (deterministic policy, fixed "
-                "seed).\n"
-                f"- success rate {metrics['success_rate']:.3f}, pre-grasp distance at contact "
-                f"start {metrics['pregrasp_distance_m']:.3f} m after {metrics['samples']} "
-                "samples.\n")
-    write_json(out.model_dir / "eval_episodes.json", result["episodes"])
-    copy_history(out.checkpoints / "history.csv", out.plots)
+    write_outputs(out, policy, resolved, metrics, result["episodes"],
+                  f"# visual tabletop policy ({cfg.model.modality}, {cfg.model.size} px)\n\n"
+                  "- `policy.pt`: `pdc.models.visual.VisualActorCritic` state dict (proprio and "
+                  "critic normalisers included); build it with "
+                  "`pdc.train.tabletop.load_tabletop_policy(folder)`.\n"
+                  "- `config.json`: the resolved `train_tabletop` section, sizes, objects, git "
+                  "revision.\n")
     env.close()
     env.sim.close()
     return metrics
@@ -144,12 +137,5 @@ def train_tabletop(cfg: TrainTabletopConfig, inputs: TabletopPaths, out: OutputP
 
 def load_tabletop_policy(folder: str | Path) -> tuple[VisualActorCritic, dict]:
     """The trained visual policy and its resolved config, from a model folder."""
-    folder = Path(folder)
-    critic = {}
-    if (folder / "config.json").is_file():
-        critic = json.loads((folder / "config.json").read_text())
-
-    def build(cfg, obs_dim, act_dim):
-        return make_policy(cfg, obs_dim, act_dim, critic.get("critic_obs_dim"))
-
-    return load_policy(folder, "train_tabletop", TrainTabletopConfig, build)
+    return load_policy(folder, "train_tabletop", TrainTabletopConfig, make_policy,
+                       extra=("critic_obs_dim",))
