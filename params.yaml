@@ -28,7 +28,7 @@ data:
 # PHC-X imitator. Mini scale: a few minutes on 2 cores. Paper scale: params-paper.yaml.
 train_imitator:
   seed: 0
-  num_envs: 16
+  num_envs: 32
   num_threads: 0
   nproc: 1                 # processes, torchrun data-parallel (docs/distributed.md)
   sim_backend: cpu          # cpu | warp (MuJoCo Warp, the [warp] extra: docs/gpu_backend.md)
@@ -38,7 +38,7 @@ train_imitator:
   env:
     max_episode_steps: 300
     termination_distance: 0.25
-    action_scale: 1.0
+    action_scale: 0.2       # x half of each joint's range: sigma 0.05 = 0.031 rad (body joints)
     residual_actions: true  # PD targets = next reference pose + action (docs/imitation.md)
   model:
     actor_hidden: [256, 256]
@@ -49,11 +49,13 @@ train_imitator:
     gamma: 0.99
     lam: 0.95
     clip: 0.2
-    lr: 0.0001
-    desired_kl: 0.01
+    lr: 0.00001             # constant (desired_kl 0), as PHC
+    desired_kl: 0.0
     epochs: 4
-    minibatches: 4
-    action_sigma: 0.05
+    minibatches: 2
+    action_sigma: 0.05      # action units; in radians: metrics/phc_x.json exploration_sigma_rad
+    max_grad_norm: 300.0     # a guard against spikes (norms ~130 early), not a clip every step
+    clip_value: false
   runner:
     iterations: 60
     save_every: 10

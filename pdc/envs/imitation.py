@@ -7,7 +7,8 @@ PD targets = rest pose (zero) + scale * action, the scale half of each joint's r
 PHC's); with ``residual_actions`` PD targets = the next reference frame's joint angles + scale *
 action, so a zero action already tracks the reference kinematically (``reference_action`` is that
 offset in the absolute convention; a distilled prior learns absolute actions). Reward:
-PHC's named terms (``imitation_terms.py``). Termination: a body more than 0.25 m from its
+PHC's named terms (``imitation_terms.py``). Termination: a termination body (``termination_bodies``:
+PHC-X's set, every body but the toes and finger segments) more than 0.25 m from its
 reference, or an unstable simulation step; truncation (a time-out, bootstrapped by PPO): the end
 of the clip or of ``max_episode_steps``.
 """
@@ -25,6 +26,7 @@ from pdc.data.motionlib import MotionLibrary
 from pdc.envs import imitation_terms as terms
 from pdc.envs.observations import imitation_goal, proprioception
 from pdc.envs.terms import TermConfig, combine
+from pdc.humanoid import skeleton as sk
 from pdc.sim.base import Simulator
 
 
@@ -33,7 +35,7 @@ def _default_rewards() -> dict:
             "body_rot": {"weight": 0.3, "params": {"k": 10.0}},
             "body_vel": {"weight": 0.1, "params": {"k": 0.1}},
             "body_angvel": {"weight": 0.1, "params": {"k": 0.1}},
-            "power": {"weight": -0.0005, "params": {}}}
+            "power": {"weight": -0.00005, "params": {}}}
 
 
 @dataclass(frozen=True)
@@ -42,7 +44,10 @@ class ImitationConfig:
 
     num_envs: int = 16
     max_episode_steps: int = 300
-    termination_distance: float = 0.25  # m, any body from its reference
+    termination_distance: float = 0.25  # m, any termination body from its reference
+    # the bodies whose distance ends an episode (empty: every body); default PHC-X's set, no
+    # toes and no finger segments
+    termination_bodies: tuple[str, ...] = sk.TERMINATION_BODIES
     action_scale: float = 1.0  # times half of each joint's range
     residual_actions: bool = False  # PD targets relative to the next reference pose (not PHC's)
     reset_pose_noise: float = 0.0  # rad: std of Gaussian noise on the joint angles at a reset
@@ -61,6 +66,7 @@ class ImitationEnv:
         self.num_envs = cfg.num_envs
         self.reward_cfg = {k: from_dict(TermConfig, v, f"rewards.{k}")
                            for k, v in cfg.rewards.items()}
+        self.termination_ids = termination_body_ids(cfg.termination_bodies)
         f = library.frames
         self._ref = {k: f[k].astype(np.float64) for k in
                      ("root_pos", "root_quat", "dof_pos", "dof_vel", "body_pos", "body_quat",
@@ -188,7 +194,8 @@ class ImitationEnv:
             grace = self.t <= self.cfg.power_grace_steps
             reward = reward - np.where(grace, parts["power"], 0.0)
             parts["power"] = np.where(grace, 0.0, parts["power"])
-        distance = terms.max_body_distance(state.body_pos, ref["body_pos"])
+        distance = terms.max_body_distance(state.body_pos[:, self.termination_ids],
+                                           ref["body_pos"][:, self.termination_ids])
         terminated = (distance > self.cfg.termination_distance) | unstable
         truncated = ~terminated & (self.at_clip_end() | (self.t >= self.cfg.max_episode_steps))
         obs = self._observe(state)
@@ -216,3 +223,14 @@ class ImitationEnv:
                               state.body_angvel, nxt["body_pos"], nxt["body_quat"],
                               nxt["body_vel"], nxt["body_angvel"])
         return np.concatenate([prop, goal], axis=1).astype(np.float32)
+
+
+def termination_body_ids(names: tuple[str, ...]) -> np.ndarray:
+    """Body indices [K] of the termination bodies (every body when ``names`` is empty)."""
+    unknown = [n for n in names if n not in sk.BODY_NAMES]
+    if unknown:
+        raise ValueError(f"termination_bodies: unknown body name(s) {', '.join(unknown)}; "
+                         f"known: {', '.join(sk.BODY_NAMES)}")
+    if not names:
+        return np.arange(sk.NUM_BODIES)
+    return np.array([sk.BODY_NAMES.index(n) for n in names])

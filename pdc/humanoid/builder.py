@@ -178,6 +178,8 @@ def build_spec(cfg: HumanoidConfig | None = None,
     # world (a fixed root): exclude them explicitly so both variants collide the same way.
     for i, name in enumerate(sk.BODY_NAMES[1:], start=1):
         spec.add_exclude(bodyname1=sk.BODY_NAMES[sk.PARENTS[i]], bodyname2=name)
+    for a, b in sk.SELF_COLLISION_EXCLUDES:  # capsules that overlap in ordinary poses
+        spec.add_exclude(bodyname1=a, bodyname2=b)
 
     for i, name in enumerate(sk.BODY_NAMES[1:], start=1):
         kp, kd = sk.pd_gains(name)

@@ -75,6 +75,17 @@ SMPLH_JOINT_INDEX = np.array([_smpl_index(n, 22, 37) for n in BODY_NAMES])
 HAND_BODIES_L = tuple(n for n in BODY_NAMES if n.startswith("L_") and n[2:] in _HAND_ORDER)
 HAND_BODIES_R = tuple(n for n in BODY_NAMES if n.startswith("R_") and n[2:] in _HAND_ORDER)
 HAND_BODY_IDS = np.array([BODY_NAMES.index(n) for n in HAND_BODIES_L + HAND_BODIES_R])  # 30
+# Body pairs (not parent and child, which MuJoCo filters itself) whose capsules overlap in
+# ordinary poses: the upper arms sink into the chest and spine capsules whenever the arms are
+# down or reach across (in ~90 % of the mini reference frames, up to 64 mm), and the thumb's
+# middle segment touches the wrist capsule in a closed grip. They never collide.
+SELF_COLLISION_EXCLUDES = tuple(
+    [(trunk, f"{s}_Shoulder") for s in ("L", "R") for trunk in ("Torso", "Spine", "Chest")]
+    + [(f"{s}_Wrist", f"{s}_Thumb{k}") for s in ("L", "R") for k in (2, 3)])
+# PHC-X's termination bodies: every body but the toes and the finger segments (a finger or a
+# toe off its reference is no fall; PHC's reset bodies leave the toes out too).
+TERMINATION_BODIES = tuple(n for n in BODY_NAMES
+                           if not n.endswith("Toe") and n not in HAND_BODIES_L + HAND_BODIES_R)
 SIDES = ("L", "R")  # the hand axis of every [..., 2, ...] hand array
 # each hand as 16 bodies: its wrist, then its 15 finger bodies in skeleton order
 HAND_WITH_WRIST = {"L": ("L_Wrist",) + HAND_BODIES_L, "R": ("R_Wrist",) + HAND_BODIES_R}

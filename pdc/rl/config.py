@@ -15,17 +15,24 @@ class PPOConfig:
     gamma: float = 0.99             # discount
     lam: float = 0.95               # GAE lambda
     clip: float = 0.2               # surrogate ratio clip epsilon
-    clip_value: bool = True         # clip the value update to +-clip around the rollout value
+    clip_value: bool = False        # clip the value update to +-clip around the rollout value
+                                    # (off, as PHC's rl_games config: returns of a few hundred
+                                    # against a clip of 0.2 freeze the critic)
     lr: float = 3e-4                # Adam learning rate (paper PHC-X: 2e-5)
     epochs: int = 5                 # passes over the rollout per update
     minibatches: int = 4            # minibatches per epoch (over T * N samples)
     value_coef: float = 1.0         # weight of the value loss
-    max_grad_norm: float = 1.0      # global gradient-norm clip (<= 0 disables)
+    max_grad_norm: float = 50.0     # global gradient-norm clip (<= 0 disables); PHC's 50: a
+                                    # guard against spikes, not a clip of every step
     action_sigma: float = 0.05      # fixed Gaussian action std (paper PHC-X: 0.05)
     normalize_obs: bool = True      # running mean/var observation normaliser
     obs_clip: float = 5.0           # normalised observations are clipped to +-obs_clip
     normalize_advantage: bool = True  # zero-mean unit-std advantages over the whole rollout
-    desired_kl: float = 0.0         # > 0: adapt lr after each minibatch to keep KL near this
+    desired_kl: float = 0.0         # 0: a constant lr (PHC's); > 0: adapt lr after each epoch
+                                    # to keep that epoch's mean KL near this (summed over action
+                                    # dimensions: with a small fixed sigma in many dimensions a
+                                    # target of 0.01 may be out of reach; the runner warns when
+                                    # the lr sits at a bound, docs/rl.md)
     lr_min: float = 1e-6            # bounds of the adapted learning rate
     lr_max: float = 1e-2
     seq_len: int = 16               # recurrent policies: BPTT chunk length, divides horizon;
@@ -40,6 +47,8 @@ class RunnerConfig:
     log_every: int = 1              # TensorBoard + history row every K iterations
     seed: int = 0                   # seeds the learner's generator (sampling, minibatches)
     progress: bool = True           # tqdm bar over iterations
+    warn_after: int = 5             # warn when the lr sits at a bound of the adaptive schedule,
+                                    # or the clip fraction stays above 0.5, this many iterations
 
 
 @dataclass

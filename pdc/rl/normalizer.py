@@ -19,10 +19,12 @@ from pdc.rl import distributed
 class RunningNorm(nn.Module):
     """``y = clip((x - mean) / sqrt(var + eps), -clip, clip)`` over the last axis.
 
-    mean, var: [dim] population statistics of every row passed to ``update`` so far.
+    mean, var: [dim] population statistics of every row passed to ``update`` so far. ``eps``
+    (rl_games' 1e-5, as PHC) floors the std at ~3e-3: with 1e-8 a near-constant dimension (a
+    hand contact force that is almost always zero) turns float noise into +-clip spikes.
     """
 
-    def __init__(self, dim: int, clip: float = 5.0, eps: float = 1e-8):
+    def __init__(self, dim: int, clip: float = 5.0, eps: float = 1e-5):
         super().__init__()
         self.clip = float(clip)
         self.eps = float(eps)

@@ -1,5 +1,9 @@
 """PPO with GAE, a clipped surrogate, an (optionally clipped) value loss and a fixed action std.
 
+The learning rate is constant unless ``desired_kl`` > 0 (then adapted once per epoch); the
+update reports the mean approx. KL, clip fraction, gradient norm and the share of steps whose
+gradient was clipped (``grad_clipped``), and the lr used.
+
 Four verbs, called by the runner in this order each iteration:
 
   for t in range(T):  a = ppo.act(obs);  obs, r, term, trunc, info = env.step(a)
@@ -176,10 +180,11 @@ class PPO:
         if "advantages" not in st:
             raise RuntimeError("update() before compute_returns()")
         sums = {"surrogate": 0.0, "value": 0.0, "approx_kl": 0.0, "clip_fraction": 0.0,
-                "grad_norm": 0.0}
+                "grad_norm": 0.0, "grad_clipped": 0.0}
         n = 0
         max_norm = cfg.max_grad_norm if cfg.max_grad_norm > 0 else float("inf")
         for _ in range(cfg.epochs):
+            epoch_kl, epoch_n = 0.0, 0
             for mb in self._minibatches():
                 log_probs, values = self._evaluate(mb)
                 surr = surrogate_loss(log_probs, mb["log_probs"], mb["advantages"], cfg.clip)
@@ -194,16 +199,17 @@ class PPO:
                 with torch.no_grad():
                     log_ratio = log_probs - mb["log_probs"]
                     kl = float(((log_ratio.exp() - 1) - log_ratio).mean())
-                    if cfg.desired_kl > 0:
-                        kl = distributed.mean_scalar(kl)  # one lr on every rank
-                        self._adapt_lr(kl)
                     sums["approx_kl"] += kl
+                    epoch_kl, epoch_n = epoch_kl + kl, epoch_n + 1
                     sums["clip_fraction"] += float(((log_ratio.exp() - 1).abs() > cfg.clip)
                                                    .float().mean())
                 sums["surrogate"] += float(surr.detach())
                 sums["value"] += float(v_loss.detach())
                 sums["grad_norm"] += float(grad_norm)
+                sums["grad_clipped"] += float(grad_norm > max_norm)
                 n += 1
+            if cfg.desired_kl > 0 and epoch_n:  # one lr on every rank: the ranks' mean KL
+                self._adapt_lr(distributed.mean_scalar(epoch_kl / epoch_n))
         self.model.update_normalizer(st["obs"], st.data.get("critic_obs"))
         st.clear()
         for k in ("returns", "advantages"):
@@ -227,8 +233,10 @@ class PPO:
         return float(self.optimizer.param_groups[0]["lr"])
 
     def _adapt_lr(self, kl: float) -> None:
-        """rsl_rl's adaptive schedule: shrink the step when the policy moved too far from the
-        one that collected the data, grow it when it barely moved."""
+        """rsl_rl's adaptive rule, once per epoch on the epoch's mean KL (per minibatch, the
+        first minibatch's KL of exactly 0 raised the rate before every update): shrink the
+        step when the policy moved too far from the one that collected the data, grow it when
+        it barely moved."""
         cfg, lr = self.cfg, self.lr
         if kl > 2.0 * cfg.desired_kl:
             lr = max(cfg.lr_min, lr / 1.5)

@@ -10,7 +10,10 @@ Logs per logged iteration (TensorBoard tag / CSV column):
   reward/mean, reward/<term>   per-step mean of the total reward and of each info["reward_terms"]
   episode/return, /length      means over the episodes that ended this iteration
   episode/terminated_frac      share of those ended by termination (rest: truncation)
-  loss/<name>                  PPO.update() means: surrogate, value, approx_kl, clip_fraction, grad_norm
+  loss/<name>                  PPO.update() means: surrogate, value, approx_kl, clip_fraction,
+                               grad_norm, grad_clipped (share of clipped steps), lr
+  health/<sign>                1 while the lr sits at an adaptive bound / the clip fraction is
+                               above 0.5 (``pdc.rl.health``); a warning after warn_after in a row
   metrics/<name>               per-step mean of info["metrics"]
   episode/<name>               mean over the episodes that ended this iteration of
                                info["episode_metrics"][name] ([N] values of the rows that ended
@@ -28,6 +31,7 @@ alone writes TensorBoard, the history and the checkpoint, every rank its own par
 from __future__ import annotations
 
 import dataclasses
+import logging
 import math
 import time
 from pathlib import Path
@@ -41,12 +45,15 @@ from pdc.rl import checkpoint as ckpt
 from pdc.rl import distributed
 from pdc.rl.actor_critic import ActorCritic
 from pdc.rl.config import PPOConfig, RunnerConfig
+from pdc.rl.health import HealthMonitor
 from pdc.rl.history import History
 from pdc.rl.ppo import PPO
 from pdc.rl.progress import progress_interval
 from pdc.rl.recurrent import RecurrentPPO
 from pdc.rl.storage import Obs
 from pdc.rl.vecenv import VecEnv, critic_obs_of
+
+log = logging.getLogger(__name__)
 
 # What rank 0's checkpoint alone holds: the learner every rank shares.
 SHARED = (("ppo", "model"), ("ppo", "optimizer"), ("config",))
@@ -68,6 +75,7 @@ class Runner:
         self.ppo = learner(model, ppo_cfg, env.num_envs, self.generator, device)
         self.config = {"ppo": dataclasses.asdict(ppo_cfg), "runner": dataclasses.asdict(cfg),
                        **(config or {})}
+        self.health = HealthMonitor(ppo_cfg, cfg.warn_after)
         self.iteration = 0
         self.samples = 0
         self.obs: Obs | None = None
@@ -143,8 +151,11 @@ class Runner:
                 steps = self.ppo.cfg.horizon * self.env.num_envs * distributed.world_size()
                 self.iteration += 1
                 self.samples += steps
+                warnings, flags = self.health.check(losses)
+                for message in warnings:
+                    self.warn(writer, message)
                 row = {"iteration": self.iteration, "samples": self.samples, **stats,
-                       **{f"loss/{k}": v for k, v in losses.items()},
+                       **{f"loss/{k}": v for k, v in losses.items()}, **flags,
                        "perf/steps_per_s": steps / max(t2 - t0, 1e-9),
                        "perf/collect_s": t1 - t0, "perf/update_s": t2 - t1}
                 last = self.iteration == cfg.iterations
@@ -211,6 +222,14 @@ class Runner:
         acc = distributed.sum_over_ranks(acc)  # every rank's episodes and steps
         return {k: (s if k == "episode/count" else s / c if c else math.nan)
                 for k, (s, c) in acc.items()}
+
+    def warn(self, writer: SummaryWriter | None, message: str) -> None:
+        """A training-health warning: the log (rank 0) and TensorBoard's text tab."""
+        if not distributed.is_main():
+            return
+        log.warning("iteration %d: %s", self.iteration, message)
+        if writer is not None:
+            writer.add_text("health", message, self.iteration)
 
     def log(self, writer: SummaryWriter | None, history: History | None, row: dict) -> None:
         if writer is not None:

@@ -1,0 +1,8 @@
+# The long CPU runs (python -m pdc.tools.cpu_run STAGE): overrides of params.yaml, merged key by
+# key; everything not named here is the mini params. Results: docs/results/<stage>_cpu.json and
+# docs/img/<stage>_cpu_run.png (README, "Training the motion imitator").
+train_imitator:
+  runner:
+    iterations: 2600        # 2.7M samples: about 1 hour on 2 cores
+    save_every: 100
+    keep_checkpoints: 30    # every one is evaluated for the curve
