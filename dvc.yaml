@@ -119,6 +119,7 @@ stages:
       - pdc/rl/ppo.py
       - pdc/rl/recurrent.py
       - pdc/rl/runner.py
+      - pdc/rl/health.py
       - pdc/rl/distributed.py
       - pdc/rl/progress.py
       - pdc/rl/storage.py
@@ -170,6 +171,7 @@ stages:
       - pdc/eval/standing.py
       - pdc/rl/dagger.py
       - pdc/rl/runner.py
+      - pdc/rl/health.py
       - pdc/rl/distributed.py
       - pdc/rl/ppo.py
       - pdc/rl/recurrent.py
@@ -239,6 +241,7 @@ stages:
       - pdc/rl/ppo.py
       - pdc/rl/recurrent.py
       - pdc/rl/runner.py
+      - pdc/rl/health.py
       - pdc/rl/distributed.py
       - pdc/rl/progress.py
       - pdc/rl/storage.py
@@ -310,6 +313,7 @@ stages:
       - pdc/rl/ppo.py
       - pdc/rl/recurrent.py
       - pdc/rl/runner.py
+      - pdc/rl/health.py
       - pdc/rl/distributed.py
       - pdc/rl/progress.py
       - pdc/rl/storage.py

@@ -57,7 +57,7 @@ train_imitator:
     max_grad_norm: 300.0     # a guard against spikes (norms ~130 early), not a clip every step
     clip_value: false
   runner:
-    iterations: 60
+    iterations: 150         # 154k samples, about 3.5 minutes on 2 cores (CI's mini run)
     save_every: 10
     keep_checkpoints: 2
     seed: 0
@@ -206,8 +206,8 @@ train_oracle:
     gamma: 0.99
     lam: 0.95
     clip: 0.2
-    lr: 0.0003
-    desired_kl: 0.01
+    lr: 0.00005             # constant: adapted per minibatch it sank to 1.5e-6 (issue 17)
+    desired_kl: 0.0
     epochs: 4
     minibatches: 4
     action_sigma: 0.36        # the paper's
@@ -263,7 +263,7 @@ train_tabletop:
     gamma: 0.99
     lam: 0.95
     clip: 0.2
-    lr: 0.0003
+    lr: 0.0001              # at 3e-4 the clip fraction was 0.4-0.7 (issue 17)
     desired_kl: 0.0
     epochs: 4
     minibatches: 4
@@ -314,7 +314,7 @@ train_kitchen:
     gamma: 0.99
     lam: 0.95
     clip: 0.2
-    lr: 0.0003
+    lr: 0.0001              # at 3e-4 the clip fraction was 0.4-0.7 (issue 17)
     desired_kl: 0.0
     epochs: 4
     minibatches: 4

@@ -205,3 +205,100 @@ def test_reset_pose_noise_moves_the_start_off_the_reference(mini_library):
     off = sim.state().qpos[:, 7:] - lib.frames["dof_pos"][e.start]
     assert 0.02 < off.std() < 0.08  # about the noise's std (clipped at the joint ranges)
     sim.close()
+
+
+# -- the fixes that let PHC-X learn (issue 17) ----------------------------------------------
+
+def _self_contacts(model, data) -> dict[tuple[str, str], float]:
+    """{(body, body): deepest penetration in m} of the humanoid's contacts with itself."""
+    out = {}
+    for c in data.contact[:data.ncon]:
+        b1, b2 = model.geom_bodyid[c.geom1], model.geom_bodyid[c.geom2]
+        if b1 and b2:
+            key = tuple(sorted((model.body(b1).name, model.body(b2).name)))
+            out[key] = max(out.get(key, 0.0), -c.dist)
+    return out
+
+
+def test_no_self_contact_in_the_rest_pose_or_any_reference_frame(mini_library):
+    """Breaks if the chest/spine-upper-arm or wrist-thumb excludes go: before them the
+    upper arms sank into the chest in ~90 % of the mini reference frames (up to 64 mm)."""
+    import mujoco
+    model = build_model()
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    assert _self_contacts(model, data) == {}
+    lib = MotionLibrary.load(mini_library)
+    f = lib.frames
+    worst = {}
+    for i in range(0, len(f["dof_pos"]), 2):
+        data.qpos[:] = np.concatenate([f["root_pos"][i], f["root_quat"][i], f["dof_pos"][i]])
+        mujoco.mj_forward(model, data)
+        for k, v in _self_contacts(model, data).items():
+            worst[k] = max(worst.get(k, 0.0), v)
+    assert worst == {}, {k: round(1000 * v, 1) for k, v in worst.items()}  # mm
+
+
+def test_termination_bodies_leave_out_toes_and_fingers(mini_library):
+    """PHC-X's set: a finger or a toe far from its reference ends nothing; the wrist does.
+    Breaks if termination counts every body again (fingers ended 7 of 20 zero-action
+    rollouts)."""
+    from pdc.envs.imitation import termination_body_ids
+    from pdc.humanoid import skeleton as sk
+    ids = termination_body_ids(ImitationConfig().termination_bodies)
+    names = {sk.BODY_NAMES[i] for i in ids}
+    assert "L_Wrist" in names and "Head" in names and "L_Ankle" in names
+    assert not names & ({"L_Toe", "R_Toe"} | set(sk.HAND_BODIES_L + sk.HAND_BODIES_R))
+    assert len(termination_body_ids(())) == sk.NUM_BODIES  # empty: every body
+    with pytest.raises(ValueError, match="unknown body name.*L_Tail"):
+        termination_body_ids(("L_Tail",))
+    lib = MotionLibrary.load(mini_library)
+    sim = CpuSimulator(build_model(), 3, num_threads=1)
+    try:
+        ref = np.zeros((3, sk.NUM_BODIES, 3))
+        pos = ref.copy()
+        pos[0, sk.BODY_NAMES.index("R_Index3")] = 0.5  # a fingertip 0.5 m off
+        pos[1, sk.BODY_NAMES.index("L_Toe")] = 0.5  # a toe
+        pos[2, sk.BODY_NAMES.index("R_Wrist")] = 0.3  # the wrist
+        for bodies, expected in ((ImitationConfig().termination_bodies, [False, False, True]),
+                                 ((), [True, True, True])):
+            e = ImitationEnv(ImitationConfig(num_envs=3, termination_bodies=bodies), lib, sim,
+                             np.random.default_rng(0))
+            assert e.far_from_reference(pos, ref).tolist() == expected
+    finally:
+        sim.close()
+
+
+def test_surviving_pays_under_the_mini_exploration_noise(mini_library):
+    """With the mini params (action_scale 0.2, sigma 0.05, power weight 5e-5), every step of a
+    zero-mean residual policy under exploration noise earns a positive reward and the
+    episodes last; before (scale 1, weight 5e-4) the noise's power cost made steps after the
+    grace worth about zero or less (down to -1.4) and episodes ended after ~9 steps."""
+    from pdc.config import load_section
+    from pdc.train.imitator import TrainImitatorConfig
+    from conftest import REPO
+    mini = load_section(TrainImitatorConfig, "train_imitator", REPO / "params.yaml")
+    lib = MotionLibrary.load(mini_library)
+    sim = CpuSimulator(build_model(), 8, num_threads=1)
+    try:
+        import dataclasses
+        e = ImitationEnv(dataclasses.replace(mini.env, num_envs=8), lib, sim,
+                         np.random.default_rng(0))
+        sigma = mini.ppo.action_sigma
+        noise = e.exploration_rad(sigma)
+        assert 0.02 < np.median(noise) < 0.05  # radians on the PD targets, not 0.157
+        g = np.random.default_rng(1)
+        e.reset()
+        rewards, lengths, steps = [], [], np.zeros(8)
+        for _ in range(90):
+            _, r, term, trunc, _ = e.step(torch.from_numpy(g.normal(0, sigma, (8, e.act_dim))))
+            rewards.append(r.numpy())
+            steps += 1
+            done = (term | trunc).numpy()
+            lengths += steps[done].tolist()
+            steps[done] = 0
+        rewards = np.array(rewards)
+        assert rewards.min() > 0.1, rewards.min()
+        assert np.median(lengths) >= 15, lengths
+    finally:
+        sim.close()

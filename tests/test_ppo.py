@@ -137,7 +137,7 @@ def test_running_norm_matches_numpy():
     assert np.allclose(norm.var.numpy(), data.var(0), atol=1e-9)
     assert norm.count.item() == len(data)
     x = torch.tensor(data[:3], dtype=torch.float32)
-    expected = (data[:3] - data.mean(0)) / np.sqrt(data.var(0) + 1e-8)
+    expected = (data[:3] - data.mean(0)) / np.sqrt(data.var(0) + 1e-5)
     assert np.allclose(norm(x).numpy(), expected, atol=1e-5)
     assert norm(torch.full((1, 4), 1e6)).max().item() == 100.0  # clipped
 
@@ -171,7 +171,8 @@ def test_update_first_ratio_is_one_and_normaliser_absorbs_rollout():
     ppo.compute_returns(torch.randn(6, 3, generator=g), torch.randn(6, 5, generator=g))
     before = [p.detach().clone() for p in model.parameters()]
     losses = ppo.update()
-    assert set(losses) == {"surrogate", "value", "approx_kl", "clip_fraction", "grad_norm", "lr"}
+    assert set(losses) == {"surrogate", "value", "approx_kl", "clip_fraction", "grad_norm",
+                           "grad_clipped", "lr"}
     assert losses["approx_kl"] == pytest.approx(0.0, abs=1e-7)  # one step: ratio was 1
     assert losses["clip_fraction"] == 0.0
     assert any(not torch.equal(a, b) for a, b in zip(before, model.parameters()))

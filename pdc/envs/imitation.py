@@ -161,6 +161,11 @@ class ImitationEnv:
         mean = self._ref["dof_pos"].mean(axis=0)
         return np.clip(mean, self.ctrl_lo, self.ctrl_hi) / np.maximum(self.action_scale, 1e-6)
 
+    def exploration_rad(self, sigma: float | np.ndarray) -> np.ndarray:
+        """[act_dim] the PD-target noise in radians of an action noise ``sigma`` (action units):
+        sigma x action_scale x half of each joint's range."""
+        return np.asarray(sigma) * self.action_scale
+
     def reference_action(self) -> np.ndarray:
         """[N, act_dim] the absolute action whose PD targets are the next reference frame's
         joint angles (unclipped): a residual action ``a`` is the absolute action
@@ -194,9 +199,7 @@ class ImitationEnv:
             grace = self.t <= self.cfg.power_grace_steps
             reward = reward - np.where(grace, parts["power"], 0.0)
             parts["power"] = np.where(grace, 0.0, parts["power"])
-        distance = terms.max_body_distance(state.body_pos[:, self.termination_ids],
-                                           ref["body_pos"][:, self.termination_ids])
-        terminated = (distance > self.cfg.termination_distance) | unstable
+        terminated = self.far_from_reference(state.body_pos, ref["body_pos"]) | unstable
         truncated = ~terminated & (self.at_clip_end() | (self.t >= self.cfg.max_episode_steps))
         obs = self._observe(state)
         done = np.flatnonzero(terminated | truncated)
@@ -211,6 +214,13 @@ class ImitationEnv:
             obs[done] = self._observe(self.sim.state().rows(done), done)
         return (torch.from_numpy(obs), torch.from_numpy(reward.astype(np.float32)),
                 torch.from_numpy(terminated), torch.from_numpy(truncated), info)
+
+    def far_from_reference(self, body_pos_w: np.ndarray, ref_pos_w: np.ndarray) -> np.ndarray:
+        """[N] bool: a termination body is more than ``termination_distance`` from its
+        reference (positions [N, 52, 3], world)."""
+        ids = self.termination_ids
+        distance = terms.max_body_distance(body_pos_w[:, ids], ref_pos_w[:, ids])
+        return distance > self.cfg.termination_distance
 
     def _observe(self, state, env_ids: np.ndarray | None = None) -> np.ndarray:
         """Observations [len(state), obs_dim] of ``state``, the state of envs ``env_ids``

@@ -98,6 +98,9 @@ def train_imitator(cfg: TrainImitatorConfig, paths: ImitatorPaths) -> dict | Non
     if cfg.init_mean_pose and not cfg.env.residual_actions:
         policy.set_action_bias(torch.from_numpy(env.mean_pose_action()).float())
     paths.checkpoints.mkdir(parents=True, exist_ok=True)
+    noise = exploration_summary(env.exploration_rad(policy.action_std.numpy()))
+    log.info("exploration noise on the PD targets: median %.3f rad (joints %.3f to %.3f)",
+             noise["median"], noise["min"], noise["max"])
 
     untrained_path = paths.checkpoints / "untrained_metrics.json"
     if main and not untrained_path.exists():  # measured once, before training, to compare
@@ -130,13 +133,19 @@ def train_imitator(cfg: TrainImitatorConfig, paths: ImitatorPaths) -> dict | Non
     metrics = {**result["summary"], "untrained": json.loads(untrained_path.read_text()),
                "iterations": runner.iteration, "samples": runner.samples,
                "train_seconds_this_run": round(train_seconds, 1),
-               "unstable_resets": env.sim.num_unstable}
+               "unstable_resets": env.sim.num_unstable, "exploration_sigma_rad": noise}
     write_json(paths.metrics, metrics)
     save_model(paths.model_dir, policy, resolved, metrics)
     write_json(paths.model_dir / "eval_per_clip.json", result["per_clip"])
     copy_history(paths.checkpoints / "history.csv", paths.plots)
     env.sim.close()
     return metrics
+
+
+def exploration_summary(sigma_rad: np.ndarray) -> dict[str, float]:
+    """Median, least and largest per-joint exploration noise [act_dim] in radians."""
+    return {"median": round(float(np.median(sigma_rad)), 4),
+            "min": round(float(sigma_rad.min()), 4), "max": round(float(sigma_rad.max()), 4)}
 
 
 def save_model(folder: Path, policy: MLPActorCritic, resolved: dict, metrics: dict) -> None:

@@ -1,0 +1,136 @@
+"""Where a training iteration's time goes: end-to-end PPO samples/s on the imitation env beside
+the physics-only bound for the same envs, in one run.
+
+    python benchmarks/bench_train.py [--envs 32] [--iterations 6] [--warmup 2] [--threads 0]
+        [--motions data/processed/motions/motions.npz]
+
+The env, networks and PPO settings are the mini ``train_imitator`` params (``--envs`` replaces
+num_envs). Two measurements in this process:
+
+- **physics only**: the same envs stepped ``iterations x horizon`` times with PD targets held
+  at the reference (``sim.set_targets`` + ``sim.step``, nothing else): the bound training
+  cannot beat on this machine;
+- **training**: ``warmup`` untimed, then ``iterations`` timed PPO iterations (the runner's
+  ``collect`` and ``PPO.update``), with the time split into physics (``sim.step``),
+  observations (``env._observe``), the policy (``PPO.act``: the actor and critic forward
+  passes and sampling), the update, and the rest (rewards, resets, bookkeeping).
+
+The last line is JSON: ``train_samples_per_s``, ``physics_samples_per_s``, ``ratio`` (training
+over physics only: the share of the physics bound training reaches; target >= 0.6) and
+``share`` (fractions of the training time). The 1-minute load average is printed beside them:
+another job on the machine moves every figure.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+
+class Timer:
+    """Accumulates the wall time of wrapped callables by name."""
+
+    def __init__(self):
+        self.seconds: dict[str, float] = {}
+
+    def wrap(self, name: str, fn):
+        def timed(*args, **kwargs):
+            t0 = time.perf_counter()
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                self.seconds[name] = self.seconds.get(name, 0.0) + time.perf_counter() - t0
+        return timed
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--envs", type=int, default=0, help="envs (0: the mini params' num_envs)")
+    p.add_argument("--iterations", type=int, default=6, help="timed PPO iterations")
+    p.add_argument("--warmup", type=int, default=2, help="untimed iterations first")
+    p.add_argument("--threads", type=int, default=0, help="simulation threads (0: every CPU)")
+    p.add_argument("--motions", default=str(REPO / "data/processed/motions/motions.npz"))
+    args = p.parse_args()
+    if not Path(args.motions).is_file():
+        sys.exit(f"{args.motions}: missing (run `dvc repro retarget`, or pass --motions)")
+
+    import numpy as np
+    import torch
+
+    from pdc.config import from_dict, load_section
+    from pdc.data.motionlib import MotionLibrary
+    from pdc.rl.runner import Runner
+    from pdc.train.imitator import TrainImitatorConfig, make_env, make_policy
+
+    base = load_section(TrainImitatorConfig, "train_imitator", REPO / "params.yaml")
+    torch.set_num_threads(max(base.torch_threads, 1))
+    cfg = dataclasses.replace(
+        base, num_envs=args.envs or base.num_envs, num_threads=args.threads,
+        runner=from_dict(type(base.runner), {"iterations": 1 << 30, "save_every": 1 << 30,
+                                             "progress": False}))
+    env = make_env(cfg, MotionLibrary.load(args.motions))
+    policy = make_policy(cfg, env.obs_dim, env.act_dim)
+    horizon, n = cfg.ppo.horizon, cfg.num_envs
+    steps = args.iterations * horizon
+    load_start = os.getloadavg()[0]
+
+    # physics only: the same envs, targets at the reference, nothing but the simulator
+    env.reset()
+    targets = np.clip(env.reference_action() * env.action_scale, env.ctrl_lo, env.ctrl_hi)
+    for _ in range(horizon):  # warm up
+        env.sim.set_targets(targets)
+        env.sim.step()
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        env.sim.set_targets(targets)
+        env.sim.step()
+    physics_s = time.perf_counter() - t0
+
+    timer = Timer()
+    with tempfile.TemporaryDirectory() as tmp:
+        runner = Runner(env, policy, cfg.ppo, cfg.runner, Path(tmp) / "ckpt")
+        runner.obs = env.reset()
+        for _ in range(args.warmup):
+            runner.collect()
+            runner.ppo.update()
+        env.sim.step = timer.wrap("physics", env.sim.step)
+        env._observe = timer.wrap("observations", env._observe)
+        runner.ppo.act = timer.wrap("policy", runner.ppo.act)
+        t0 = time.perf_counter()
+        for _ in range(args.iterations):
+            runner.collect()
+            timer.wrap("update", runner.ppo.update)()
+        train_s = time.perf_counter() - t0
+    env.sim.close()
+
+    samples = steps * n
+    parts = dict(timer.seconds)
+    parts["rest"] = train_s - sum(parts.values())
+    result = {
+        "benchmark": "train", "task": "imitation (train_imitator mini params)", "envs": n,
+        "sim_threads": env.sim.num_threads, "horizon": horizon, "iterations": args.iterations,
+        "samples": samples, "cpus": os.cpu_count(),
+        "train_samples_per_s": round(samples / train_s, 1),
+        "physics_samples_per_s": round(samples / physics_s, 1),
+        "ratio": round(physics_s / train_s, 3),
+        "share": {k: round(v / train_s, 3) for k, v in parts.items()},
+        "seconds_per_iteration": {k: round(v / args.iterations, 4) for k, v in parts.items()},
+        "load_avg_start": round(load_start, 2), "load_avg_end": round(os.getloadavg()[0], 2)}
+    print(f"{n} envs: training {result['train_samples_per_s']:.0f} samples/s, physics only "
+          f"{result['physics_samples_per_s']:.0f} (ratio {result['ratio']:.2f}); shares "
+          + ", ".join(f"{k} {v:.0%}" for k, v in result["share"].items()))
+    print(json.dumps(result))
+
+
+if __name__ == "__main__":
+    main()

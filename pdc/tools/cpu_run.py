@@ -1,0 +1,170 @@
+"""A long CPU training run, its result file and its curve: one command per stage.
+
+    python -m pdc.tools.cpu_run train_imitator [--params params.yaml --overrides params-cpu.yaml]
+
+The stage's section of ``params.yaml`` with ``params-cpu.yaml``'s section merged over it (key by
+key) trains in its own folders, beside the mini run's and never in them:
+
+    checkpoints/<name>_cpu/   checkpoints, history.csv, TensorBoard (resumable: run it again)
+    models/<name>_cpu/        the model folder, metrics.json, train.csv
+
+Then every kept checkpoint is evaluated (the stage's own evaluation), and two files are written:
+
+    docs/results/<name>_cpu.json   the final metrics, the untrained figures, samples, training
+                                   hours (the history's collection + update time), cores, the
+                                   command, the git revision, the overrides and every
+                                   checkpoint's figures
+    docs/img/<name>_cpu_run.png    success and E_mpjpe against samples and against wall-clock
+
+Killed, it resumes from its newest checkpoint; finished, it only re-evaluates and rewrites the two
+files.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import logging
+import os
+import shlex
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+from pdc.config import from_dict, load_params  # noqa: E402
+from pdc.io import write_json  # noqa: E402
+from pdc.train.provenance import git_revision  # noqa: E402
+
+
+def merge(base: dict, over: dict) -> dict:
+    """``base`` with ``over`` merged in key by key (nested mappings merge, other values replace)."""
+    out = dict(base)
+    for key, value in over.items():
+        out[key] = (merge(base[key], value) if isinstance(value, dict)
+                    and isinstance(base.get(key), dict) else value)
+    return out
+
+
+@dataclass(frozen=True)
+class LongRun:
+    """How one stage trains and is evaluated checkpoint by checkpoint."""
+
+    name: str  # result and folder name: <name>_cpu
+    train: Callable[[dict, Path, Path], dict]  # (section, checkpoints, model_dir) -> metrics
+    curve: Callable[[Path], list[dict]]  # checkpoints -> [{iteration, samples, metrics...}]
+    headline: tuple[str, ...]  # the metrics copied into the result
+
+
+def _train_imitator(section: dict, checkpoints: Path, model_dir: Path) -> dict:
+    from pdc.train.imitator import ImitatorPaths, TrainImitatorConfig, train_imitator
+    cfg = from_dict(TrainImitatorConfig, section, "train_imitator")
+    paths = ImitatorPaths(motions=Path("data/processed/motions/motions.npz"),
+                          checkpoints=checkpoints, model_dir=model_dir,
+                          metrics=model_dir / "metrics.json", plots=model_dir / "train.csv")
+    return train_imitator(cfg, paths)
+
+
+def _imitator_curve(checkpoints: Path) -> list[dict]:
+    from pdc.tools.imitator_curve import evaluate_checkpoints
+    return evaluate_checkpoints(checkpoints, Path("data/processed/motions/motions.npz"))
+
+
+RUNS = {"train_imitator": LongRun(
+    "phc_x", _train_imitator, _imitator_curve,
+    ("success_rate", "mpjpe_mm", "g_mpjpe_mm", "acc_mm_per_frame2", "vel_mm_per_frame",
+     "clips"))}
+
+
+def training_seconds(history: Path) -> dict[int, float]:
+    """Cumulative collection + update seconds at each logged iteration of a history CSV."""
+    out, total = {}, 0.0
+    with history.open(newline="") as f:
+        for row in csv.DictReader(f):
+            total += float(row["perf/collect_s"] or 0) + float(row["perf/update_s"] or 0)
+            out[int(row["iteration"])] = total
+    return out
+
+
+def plot_run(rows: list[dict], out: Path, title: str) -> None:
+    """Success (%) and E_mpjpe (mm) against samples (left) and wall-clock minutes (right)."""
+    fig, axes = plt.subplots(1, 2, figsize=(11, 3.8))
+    for ax, key, label in ((axes[0], "samples", "samples"),
+                           (axes[1], "minutes", "training wall-clock (min)")):
+        x = [r[key] for r in rows]
+        ax.plot(x, [100 * r["success_rate"] for r in rows], "o-", color="tab:green")
+        ax.set_xlabel(label)
+        ax.set_ylabel("success rate (%)", color="tab:green")
+        ax.set_ylim(-2, 102)
+        ax2 = ax.twinx()
+        ax2.plot(x, [r["mpjpe_mm"] for r in rows], "s-", color="tab:blue", label="E_mpjpe")
+        ax2.plot(x, [r["g_mpjpe_mm"] for r in rows], "^--", color="tab:purple",
+                 label="E_g-mpjpe")
+        ax2.set_ylabel("error (mm)")
+        ax2.legend(loc="upper right")
+    fig.suptitle(title)
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+
+
+def run(stage: str, params: Path, overrides: Path, results_dir: Path = Path("docs/results"),
+        img_dir: Path = Path("docs/img"), root: Path = Path("."),
+        command: str | None = None) -> dict:
+    """Train (or resume) the long run of ``stage``, evaluate its checkpoints, write the result
+    JSON and the curve; returns the result."""
+    if stage not in RUNS:
+        raise SystemExit(f"cpu_run: no long run for stage '{stage}'; known: {', '.join(RUNS)}")
+    spec = RUNS[stage]
+    base = load_params(params)
+    extra = load_params(overrides)
+    if stage not in base:
+        raise SystemExit(f"{params}: no section '{stage}'")
+    section = merge(base[stage], extra.get(stage, {}))
+    checkpoints = root / "checkpoints" / f"{spec.name}_cpu"
+    model_dir = root / "models" / f"{spec.name}_cpu"
+    metrics = spec.train(section, checkpoints, model_dir)
+    seconds = training_seconds(checkpoints / "history.csv")
+    rows = spec.curve(checkpoints)
+    for r in rows:
+        r["minutes"] = round(seconds.get(int(r["iteration"]), float("nan")) / 60.0, 2)
+    hours = seconds[max(seconds)] / 3600.0 if seconds else 0.0
+    result = {
+        "stage": stage, "metrics": {k: metrics[k] for k in spec.headline if k in metrics},
+        "untrained": {k: metrics["untrained"][k] for k in spec.headline
+                      if k in metrics.get("untrained", {})},
+        "samples": metrics["samples"], "iterations": metrics["iterations"],
+        "hours": round(hours, 3), "cores": os.cpu_count(),
+        "command": command or f"python -m pdc.tools.cpu_run {stage}",
+        "revision": git_revision(root), "overrides": extra.get(stage, {}), "curve": rows}
+    write_json(results_dir / f"{spec.name}_cpu.json", result)
+    plot_run(rows, img_dir / f"{spec.name}_cpu_run.png",
+             f"{stage} on the mini data, {result['samples']:,} samples, "
+             f"{hours:.2f} h on {result['cores']} CPU cores")
+    return result
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("stage", choices=sorted(RUNS))
+    parser.add_argument("--params", type=Path, default=Path("params.yaml"))
+    parser.add_argument("--overrides", type=Path, default=Path("params-cpu.yaml"))
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(message)s")
+    command = "python -m pdc.tools.cpu_run " + " ".join(shlex.quote(a) for a in
+                                                        (argv if argv is not None else sys.argv[1:]))
+    r = run(args.stage, args.params, args.overrides, command=command)
+    print(f"cpu_run {args.stage}: {r['samples']} samples in {r['hours']:.2f} h on {r['cores']} "
+          f"cores: {r['metrics']}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
