@@ -3,6 +3,6 @@
 # docs/img/<stage>_cpu_run.png (README, "Training the motion imitator").
 train_imitator:
   runner:
-    iterations: 2600        # 2.7M samples: about 1 hour on 2 cores
+    iterations: 2200        # 2.25M samples: about 1 hour on 2 cores
     save_every: 100
     keep_checkpoints: 30    # every one is evaluated for the curve

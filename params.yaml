@@ -1,5 +1,5 @@
 # One section per stage (each read into a typed dataclass: unknown keys fail).
-# Paper-scale values: params-paper.yaml and docs/params.md.
+# Paper-scale values: params-paper.yaml (each stage's doc in docs/ lists them beside these).
 
 mini_data:
   seed: 0

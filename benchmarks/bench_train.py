@@ -2,7 +2,7 @@
 the physics-only bound for the same envs, in one run.
 
     python benchmarks/bench_train.py [--envs 32] [--iterations 6] [--warmup 2] [--threads 0]
-        [--motions data/processed/motions/motions.npz]
+        [--update-threads -1] [--motions data/processed/motions/motions.npz]
 
 The env, networks and PPO settings are the mini ``train_imitator`` params (``--envs`` replaces
 num_envs). Two measurements in this process:
@@ -59,6 +59,8 @@ def main() -> None:
     p.add_argument("--iterations", type=int, default=6, help="timed PPO iterations")
     p.add_argument("--warmup", type=int, default=2, help="untimed iterations first")
     p.add_argument("--threads", type=int, default=0, help="simulation threads (0: every CPU)")
+    p.add_argument("--update-threads", type=int, default=-1,
+                   help="torch threads for the update (-1: the params' runner.update_threads)")
     p.add_argument("--motions", default=str(REPO / "data/processed/motions/motions.npz"))
     args = p.parse_args()
     if not Path(args.motions).is_file():
@@ -69,7 +71,7 @@ def main() -> None:
 
     from pdc.config import from_dict, load_section
     from pdc.data.motionlib import MotionLibrary
-    from pdc.rl.runner import Runner
+    from pdc.rl.runner import Runner, intra_op_threads
     from pdc.train.imitator import TrainImitatorConfig, make_env, make_policy
 
     base = load_section(TrainImitatorConfig, "train_imitator", REPO / "params.yaml")
@@ -100,16 +102,22 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         runner = Runner(env, policy, cfg.ppo, cfg.runner, Path(tmp) / "ckpt")
         runner.obs = env.reset()
+        threads = cfg.runner.update_threads if args.update_threads < 0 else args.update_threads
+
+        def update():
+            with intra_op_threads(threads):
+                return runner.ppo.update()
+
         for _ in range(args.warmup):
             runner.collect()
-            runner.ppo.update()
+            update()
         env.sim.step = timer.wrap("physics", env.sim.step)
         env._observe = timer.wrap("observations", env._observe)
         runner.ppo.act = timer.wrap("policy", runner.ppo.act)
         t0 = time.perf_counter()
         for _ in range(args.iterations):
             runner.collect()
-            timer.wrap("update", runner.ppo.update)()
+            timer.wrap("update", update)()
         train_s = time.perf_counter() - t0
     env.sim.close()
 
@@ -118,7 +126,7 @@ def main() -> None:
     parts["rest"] = train_s - sum(parts.values())
     result = {
         "benchmark": "train", "task": "imitation (train_imitator mini params)", "envs": n,
-        "sim_threads": env.sim.num_threads, "horizon": horizon, "iterations": args.iterations,
+        "sim_threads": env.sim.num_threads, "update_threads": threads, "horizon": horizon, "iterations": args.iterations,
         "samples": samples, "cpus": os.cpu_count(),
         "train_samples_per_s": round(samples / train_s, 1),
         "physics_samples_per_s": round(samples / physics_s, 1),

@@ -302,3 +302,37 @@ def test_surviving_pays_under_the_mini_exploration_noise(mini_library):
         assert np.median(lengths) >= 15, lengths
     finally:
         sim.close()
+
+
+def test_hard_negative_sampling_draws_failing_clips_more_often(mini_library):
+    """``hard_negative`` m: resets draw clips (1 - m) uniformly and m in proportion to each
+    clip's decayed termination rate per step; the counts travel in the env state; with m = 0
+    the draws are the uniform ones of before. Breaks if terminations stop being counted or the
+    mixture loses its uniform floor."""
+    lib = MotionLibrary.load(mini_library)
+    n = lib.num_clips
+    sim = CpuSimulator(build_model(), 4, num_threads=1)
+    try:
+        plain = ImitationEnv(ImitationConfig(num_envs=4), lib, sim, np.random.default_rng(0))
+        np.testing.assert_allclose(plain.clip_probabilities(), np.full(n, 1 / n))
+        e = ImitationEnv(ImitationConfig(num_envs=4, hard_negative=0.5), lib, sim,
+                         np.random.default_rng(0))
+        np.testing.assert_allclose(e.clip_probabilities(), np.full(n, 1 / n))  # nothing seen
+        e.clip[:] = [0, 0, 1, 1]
+        for _ in range(200):  # clip 0 terminates every step, clip 1 never
+            e._count_outcomes(np.array([True, True, False, False]))
+        p = e.clip_probabilities()
+        assert p.sum() == pytest.approx(1.0) and p.min() >= 0.5 / n
+        assert p[0] > 0.3 and p[1] < p[2] + 1e-9  # clip 1 survives: below an unseen clip
+        e.auto_reset = False  # evaluation counts nothing
+        before = e.clip_terms.copy()
+        e._count_outcomes(np.ones(4, dtype=bool))
+        np.testing.assert_array_equal(e.clip_terms, before)
+        e.auto_reset = True
+        state = e.state_dict()
+        other = ImitationEnv(ImitationConfig(num_envs=4, hard_negative=0.5), lib, sim,
+                             np.random.default_rng(0))
+        other.load_state_dict(state)
+        np.testing.assert_allclose(other.clip_probabilities(), p)
+    finally:
+        sim.close()

@@ -160,3 +160,24 @@ def test_schedule_and_minibatches():
     assert linear_schedule(0.001, 0.01, 0, 0) == 0.01
     groups = env_minibatches(10, 3, torch.Generator().manual_seed(0))
     assert len(groups) == 3 and sorted(torch.cat(groups).tolist()) == list(range(10))
+
+
+def test_authority_grows_with_the_latent_scale_and_is_reported_in_radians(mini_library):
+    """pdc.eval.authority: the action change under z ~ N(0, s^2) rises with s, and its radian
+    figure is the action figure times action_scale x half-range (a prior at scale 0.2 moves
+    targets 5x less per action unit than one at 1.0)."""
+    from pdc.data.motionlib import MotionLibrary
+    from pdc.envs.latent import LatentActions
+    from pdc.eval.authority import action_authority, standing_proprio
+    proprio, half_range = standing_proprio(MotionLibrary.load(mini_library), 4)
+    assert proprio.shape == (4, PROPRIO_DIM) and half_range.shape == (153,)
+    figures = {}
+    for scale in (1.0, 0.2):
+        a = action_authority(LatentActions(_model(), action_scale=scale), proprio, half_range)
+        changes = [a[f"s{s:g}"]["action_change"] for s in (0.36, 1.0, 3.0)]
+        assert changes[0] < changes[1] < changes[2], changes
+        assert a["jacobian_norm_per_action"] > 0
+        figures[scale] = a
+    assert figures[0.2]["s1"]["action_change"] == figures[1.0]["s1"]["action_change"]
+    assert figures[0.2]["s1"]["target_change_rad"] == pytest.approx(
+        0.2 * figures[1.0]["s1"]["target_change_rad"], rel=1e-3)

@@ -108,3 +108,44 @@ def test_killed_training_resumes_from_its_last_checkpoint(mini_library, tmp_path
     assert metrics["iterations"] == 8 and metrics["samples"] == 8 * 16 * 8
     history = [int(r["iteration"]) for r in csv.DictReader((ckpt / "history.csv").open())]
     assert history == list(range(1, 9))  # no iteration lost or repeated
+
+
+def test_cpu_run_trains_in_its_own_folders_and_writes_result_and_curve(mini_library, tmp_path):
+    """``python -m pdc.tools.cpu_run train_imitator`` at a tiny size: the long run's overrides
+    merged over the section, its own checkpoint and model folders, every kept checkpoint in
+    the curve, the result file with samples, hours, cores, command and revision; run again it
+    resumes (no new samples) and rewrites the same figures."""
+    import shutil
+    from pdc.tools.cpu_run import meets, merge, run
+    target = {"success_rate": (">=", 0.95), "mpjpe_mm": ("<=", 40.0)}
+    assert meets({"success_rate": 0.95, "mpjpe_mm": 40.0}, target)
+    assert not meets({"success_rate": 1.0, "mpjpe_mm": 41.0}, target)
+    assert merge({"a": {"b": 1, "c": 2}, "d": 3}, {"a": {"c": 5}}) == {"a": {"b": 1, "c": 5},
+                                                                       "d": 3}
+    root = tmp_path / "repo"
+    (root / "data/processed/motions").mkdir(parents=True)
+    shutil.copy(mini_library, root / "data/processed/motions/motions.npz")
+    params, overrides = tmp_path / "params.yaml", tmp_path / "params-cpu.yaml"
+    params.write_text(yaml.safe_dump({"train_imitator": _section(iterations=2, save_every=1)}))
+    overrides.write_text(yaml.safe_dump({"train_imitator": {"runner": {
+        "iterations": 4, "save_every": 2, "keep_checkpoints": 5}}}))
+    out = dict(results_dir=root / "docs/results", img_dir=root / "docs/img", root=root)
+    r = run("train_imitator", params, overrides, **out)
+    assert (root / "checkpoints/phc_x_cpu/ckpt_000004.pt").exists()
+    assert (root / "models/phc_x_cpu/policy.pt").exists()
+    assert [c["samples"] for c in r["curve"]] == [2 * 16 * 8, 4 * 16 * 8]
+    assert r["samples"] == 4 * 16 * 8 and r["hours"] > 0 and r["cores"] >= 1
+    assert r["command"] == "python -m pdc.tools.cpu_run train_imitator"
+    assert r["overrides"]["runner"]["iterations"] == 4 and r["revision"]
+    assert r["target"] == {"success_rate": ">= 0.95", "mpjpe_mm": "<= 40"}
+    reached = [c for c in r["curve"] if meets(c, target)]
+    assert r["target_reached_at"] == (None if not reached else
+                                      {k: reached[0][k] for k in ("iteration", "samples",
+                                                                  "minutes")})
+    saved = json.loads((root / "docs/results/phc_x_cpu.json").read_text())
+    assert saved["metrics"]["success_rate"] == r["metrics"]["success_rate"]
+    assert 0 < r["curve"][0]["minutes"] <= r["curve"][1]["minutes"]
+    assert (root / "docs/img/phc_x_cpu_run.png").stat().st_size > 5000
+    again = run("train_imitator", params, overrides, **out)
+    assert again["samples"] == r["samples"] and again["hours"] == r["hours"]
+    assert again["metrics"] == r["metrics"]

@@ -52,6 +52,11 @@ class ImitationConfig:
     residual_actions: bool = False  # PD targets relative to the next reference pose (not PHC's)
     reset_pose_noise: float = 0.0  # rad: std of Gaussian noise on the joint angles at a reset
     power_grace_steps: int = 3  # no power penalty in an episode's first steps (PHC)
+    # hard-negative clip sampling (PHC samples the clips it fails on more often): the share of
+    # resets whose clip is drawn in proportion to its recent termination rate per step; the
+    # rest are uniform. 0: every clip equally often
+    hard_negative: float = 0.0
+    hard_negative_decay: float = 0.999  # per step: the rate's memory, ~1/(1 - decay) steps
     rewards: dict = field(default_factory=_default_rewards)
 
 
@@ -79,6 +84,9 @@ class ImitationEnv:
         self.start = np.zeros(self.num_envs, dtype=np.int64)  # global frame at episode start
         self.t = np.zeros(self.num_envs, dtype=np.int64)
         self.targets = np.zeros((self.num_envs, sim.nu))
+        # per clip, decayed counts of simulated steps and terminations (hard-negative sampling)
+        self.clip_steps = np.zeros(library.num_clips)
+        self.clip_terms = np.zeros(library.num_clips)
         self.auto_reset = True  # False: finished envs keep going (evaluation)
         self.act_dim = sim.nu
         self.obs_dim = int(self.observe().shape[1])
@@ -124,10 +132,35 @@ class ImitationEnv:
         self.sim.reset(env_ids, qpos, qvel)
         self.targets[env_ids] = np.clip(ref["dof_pos"], self.ctrl_lo, self.ctrl_hi)
 
+    def clip_probabilities(self) -> np.ndarray:
+        """[num_clips] the reset distribution over clips: uniform, mixed with the share
+        ``hard_negative`` in proportion to each clip's termination rate per step (a rate of
+        (terminations + 1) / (steps + 100), so a clip not yet seen counts as 1 in 100)."""
+        n = self.lib.num_clips
+        uniform = np.full(n, 1.0 / n)
+        m = self.cfg.hard_negative
+        if m <= 0:
+            return uniform
+        rate = (self.clip_terms + 1.0) / (self.clip_steps + 100.0)
+        return (1.0 - m) * uniform + m * rate / rate.sum()
+
+    def _count_outcomes(self, terminated: np.ndarray) -> None:
+        """Fold this step's steps and terminations into the decayed per-clip counts."""
+        if self.cfg.hard_negative <= 0 or not self.auto_reset:  # training only, not evaluation
+            return
+        self.clip_steps *= self.cfg.hard_negative_decay
+        self.clip_terms *= self.cfg.hard_negative_decay
+        np.add.at(self.clip_steps, self.clip, 1.0)
+        np.add.at(self.clip_terms, self.clip, terminated.astype(np.float64))
+
     def _reset_random(self, env_ids: np.ndarray) -> None:
         if len(env_ids) == 0:
             return
-        clips = self.rng.integers(self.lib.num_clips, size=len(env_ids))
+        if self.cfg.hard_negative > 0:
+            clips = self.rng.choice(self.lib.num_clips, size=len(env_ids),
+                                    p=self.clip_probabilities())
+        else:  # the same draws as before the option existed
+            clips = self.rng.integers(self.lib.num_clips, size=len(env_ids))
         span = np.maximum(self.lib.clip_length[clips] - 1, 1)
         frames = (self.rng.random(len(env_ids)) * span).astype(np.int64)
         self.reset_to(env_ids, clips, frames)
@@ -145,12 +178,16 @@ class ImitationEnv:
         the simulator's state."""
         state = self.sim.state()
         arrays = {"clip": self.clip, "start": self.start, "t": self.t, "targets": self.targets,
-                  "qpos": state.qpos, "qvel": state.qvel}
+                  "qpos": state.qpos, "qvel": state.qvel, "clip_steps": self.clip_steps,
+                  "clip_terms": self.clip_terms}
         return {k: torch.from_numpy(np.array(v)) for k, v in arrays.items()}  # torch: safe load
 
     def load_state_dict(self, d: dict) -> None:
         for key in ("clip", "start", "t", "targets"):
             getattr(self, key)[:] = np.asarray(d[key])
+        for key in ("clip_steps", "clip_terms"):  # absent from checkpoints older than them
+            if key in d:
+                getattr(self, key)[:] = np.asarray(d[key])
         self.sim.reset(np.arange(self.num_envs), np.asarray(d["qpos"]), np.asarray(d["qvel"]))
         self.sim.set_targets(self.targets)
 
@@ -200,6 +237,7 @@ class ImitationEnv:
             reward = reward - np.where(grace, parts["power"], 0.0)
             parts["power"] = np.where(grace, 0.0, parts["power"])
         terminated = self.far_from_reference(state.body_pos, ref["body_pos"]) | unstable
+        self._count_outcomes(terminated)
         truncated = ~terminated & (self.at_clip_end() | (self.t >= self.cfg.max_episode_steps))
         obs = self._observe(state)
         done = np.flatnonzero(terminated | truncated)

@@ -47,6 +47,8 @@ class RunnerConfig:
     log_every: int = 1              # TensorBoard + history row every K iterations
     seed: int = 0                   # seeds the learner's generator (sampling, minibatches)
     progress: bool = True           # tqdm bar over iterations
+    update_threads: int = 0         # torch intra-op threads for the update alone (0: as the
+                                    # process has them); the simulator's threads idle meanwhile
     warn_after: int = 5             # warn when the lr sits at a bound of the adaptive schedule,
                                     # or the clip fraction stays above 0.5, this many iterations
 

@@ -30,6 +30,7 @@ alone writes TensorBoard, the history and the checkpoint, every rank its own par
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import logging
 import math
@@ -146,7 +147,8 @@ class Runner:
                 t0 = time.perf_counter()
                 stats = self.collect()
                 t1 = time.perf_counter()
-                losses = self.ppo.update()
+                with intra_op_threads(cfg.update_threads):
+                    losses = self.ppo.update()
                 t2 = time.perf_counter()
                 steps = self.ppo.cfg.horizon * self.env.num_envs * distributed.world_size()
                 self.iteration += 1
@@ -240,6 +242,18 @@ class Runner:
             writer.flush()
         if history is not None:
             history.append(row)
+
+
+@contextlib.contextmanager
+def intra_op_threads(n: int):
+    """Run the block with ``n`` torch intra-op threads (n <= 0: unchanged), then restore."""
+    before = torch.get_num_threads()
+    if n > 0:
+        torch.set_num_threads(n)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
 
 
 def seeded_generator(seed: int) -> torch.Generator:

@@ -12,8 +12,11 @@ Then every kept checkpoint is evaluated (the stage's own evaluation), and two fi
 
     docs/results/<name>_cpu.json   the final metrics, the untrained figures, samples, training
                                    hours (the history's collection + update time), cores, the
-                                   command, the git revision, the overrides and every
-                                   checkpoint's figures
+                                   command, the git revision (and the one the run started
+                                   at), the overrides, every
+                                   checkpoint's figures and the first checkpoint that meets
+                                   the stage's target (imitator: success >= 0.95, E_mpjpe <=
+                                   40 mm)
     docs/img/<name>_cpu_run.png    success and E_mpjpe against samples and against wall-clock
 
 Killed, it resumes from its newest checkpoint; finished, it only re-evaluates and rewrites the two
@@ -56,29 +59,47 @@ class LongRun:
     """How one stage trains and is evaluated checkpoint by checkpoint."""
 
     name: str  # result and folder name: <name>_cpu
-    train: Callable[[dict, Path, Path], dict]  # (section, checkpoints, model_dir) -> metrics
-    curve: Callable[[Path], list[dict]]  # checkpoints -> [{iteration, samples, metrics...}]
+    train: Callable[[dict, Path, Path, Path], dict]  # (section, root, checkpoints, model_dir)
+    curve: Callable[[Path, Path], list[dict]]  # (root, checkpoints) -> [{iteration, samples,..}]
     headline: tuple[str, ...]  # the metrics copied into the result
+    target: dict[str, tuple[str, float]]  # metric -> (">=" or "<=", value): the run's goal
 
 
-def _train_imitator(section: dict, checkpoints: Path, model_dir: Path) -> dict:
+MOTIONS = Path("data/processed/motions/motions.npz")  # dvc.yaml's path, under the root
+
+
+def _train_imitator(section: dict, root: Path, checkpoints: Path, model_dir: Path) -> dict:
     from pdc.train.imitator import ImitatorPaths, TrainImitatorConfig, train_imitator
     cfg = from_dict(TrainImitatorConfig, section, "train_imitator")
-    paths = ImitatorPaths(motions=Path("data/processed/motions/motions.npz"),
+    paths = ImitatorPaths(motions=root / MOTIONS,
                           checkpoints=checkpoints, model_dir=model_dir,
                           metrics=model_dir / "metrics.json", plots=model_dir / "train.csv")
     return train_imitator(cfg, paths)
 
 
-def _imitator_curve(checkpoints: Path) -> list[dict]:
+def _imitator_curve(root: Path, checkpoints: Path) -> list[dict]:
     from pdc.tools.imitator_curve import evaluate_checkpoints
-    return evaluate_checkpoints(checkpoints, Path("data/processed/motions/motions.npz"))
+    return evaluate_checkpoints(checkpoints, root / MOTIONS)
 
 
 RUNS = {"train_imitator": LongRun(
     "phc_x", _train_imitator, _imitator_curve,
     ("success_rate", "mpjpe_mm", "g_mpjpe_mm", "acc_mm_per_frame2", "vel_mm_per_frame",
-     "clips"))}
+     "clips"),
+    {"success_rate": (">=", 0.95), "mpjpe_mm": ("<=", 40.0)})}
+
+
+def meets(row: dict, target: dict[str, tuple[str, float]]) -> bool:
+    """Whether a curve row meets every bound of ``target``."""
+    return all((row[k] >= v) if op == ">=" else (row[k] <= v) for k, (op, v) in target.items())
+
+
+def first_revision(checkpoints: Path) -> str:
+    """The git revision the run started at (its oldest kept checkpoint's config)."""
+    from pdc.rl.checkpoint import list_checkpoints, load_checkpoint
+    found = list_checkpoints(checkpoints)
+    return str(load_checkpoint(found[0][1])["config"].get("revision", "unknown")) if found \
+        else "unknown"
 
 
 def training_seconds(history: Path) -> dict[int, float]:
@@ -129,9 +150,9 @@ def run(stage: str, params: Path, overrides: Path, results_dir: Path = Path("doc
     section = merge(base[stage], extra.get(stage, {}))
     checkpoints = root / "checkpoints" / f"{spec.name}_cpu"
     model_dir = root / "models" / f"{spec.name}_cpu"
-    metrics = spec.train(section, checkpoints, model_dir)
+    metrics = spec.train(section, root, checkpoints, model_dir)
     seconds = training_seconds(checkpoints / "history.csv")
-    rows = spec.curve(checkpoints)
+    rows = spec.curve(root, checkpoints)
     for r in rows:
         r["minutes"] = round(seconds.get(int(r["iteration"]), float("nan")) / 60.0, 2)
     hours = seconds[max(seconds)] / 3600.0 if seconds else 0.0
@@ -141,8 +162,12 @@ def run(stage: str, params: Path, overrides: Path, results_dir: Path = Path("doc
                       if k in metrics.get("untrained", {})},
         "samples": metrics["samples"], "iterations": metrics["iterations"],
         "hours": round(hours, 3), "cores": os.cpu_count(),
+        "target": {k: f"{op} {v:g}" for k, (op, v) in spec.target.items()},
+        "target_reached_at": next(({k: r[k] for k in ("iteration", "samples", "minutes")}
+                                   for r in rows if meets(r, spec.target)), None),
         "command": command or f"python -m pdc.tools.cpu_run {stage}",
-        "revision": git_revision(root), "overrides": extra.get(stage, {}), "curve": rows}
+        "revision": git_revision(root), "training_revision": first_revision(checkpoints),
+        "overrides": extra.get(stage, {}), "curve": rows}
     write_json(results_dir / f"{spec.name}_cpu.json", result)
     plot_run(rows, img_dir / f"{spec.name}_cpu_run.png",
              f"{stage} on the mini data, {result['samples']:,} samples, "

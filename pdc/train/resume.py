@@ -16,7 +16,7 @@ class CheckpointMismatch(RuntimeError):
 # Keys that may change between a run and its continuation: how long and how fast it runs.
 _RESUMABLE_CHANGES = {"num_threads", "torch_threads", "dist_backend", "runner.iterations",
                       "runner.save_every", "runner.keep_checkpoints", "runner.log_every",
-                      "runner.progress"}
+                      "runner.progress", "runner.update_threads"}
 
 
 def _flatten(d: dict, prefix: str = "") -> dict:
