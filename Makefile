@@ -11,7 +11,7 @@ run: install
 	PATH="$(CURDIR)/$(BIN):$$PATH" MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/dvc repro
 
 test: install
-	MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/python -m pytest -q
+	MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/python -m pytest -q -rsx
 
 # The MuJoCo Warp backend's tests (optional extra; the first run compiles Warp's kernels, ~2 min)
 test-warp: install

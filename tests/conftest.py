@@ -1,8 +1,10 @@
 """Shared fixtures. Real AMASS samples live in ../shared/fixtures (never in the repo); tests that
-need them skip when that folder is absent."""
+need them skip when that folder is absent, except under CI (``CI=true``), where a missing
+fixture fails the test instead of skipping it silently."""
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
@@ -15,7 +17,11 @@ FIXTURES = REPO.parent / "shared" / "fixtures"
 def amass_fixtures() -> Path:
     path = FIXTURES / "amass"
     if not (path / "ACCAD_C3_Run_stageii_smplx.npz").is_file():
-        pytest.skip("../shared/fixtures/amass not present")
+        why = f"the real AMASS samples are missing ({path} has no ACCAD_C3_Run_stageii_smplx.npz)"
+        if os.environ.get("CI") == "true":
+            pytest.fail(f"{why}: under CI=true the tests that read them must run, not skip; "
+                        "put ../shared/fixtures/amass beside the checkout", pytrace=False)
+        pytest.skip(why)
     return path
 
 

@@ -159,12 +159,26 @@ def test_stage_writes_model_metrics_and_standing_figures(teacher, mini_library, 
     assert m["iterations"] == 3 and m["samples"] == 3 * 16 * 8
     for key in ("success_rate", "mpjpe_mm", "g_mpjpe_mm", "vel_mm_per_frame"):
         assert np.isfinite(m[key]) and np.isfinite(m["teacher"][key])
-    assert m["success_gap"] == m["teacher"]["success_rate"] - m["success_rate"]
-    st = m["standing"]
-    for name in ("prior", "random_uniform", "random_normal", "hold_mean_pose"):
-        assert 1 <= st[name]["mean_steps"] <= 30 and 0 <= st[name]["still_up_frac"] <= 1
-    assert json.loads((tmp_path / "metrics.json").read_text()) == json.loads(json.dumps(m))
+    # the student and the teacher were evaluated apart: the student's summary is its own
+    # per-clip file's, and its tracking differs from the teacher's
     model = tmp_path / "model"
+    per_clip = json.loads((model / "eval_per_clip.json").read_text())
+    assert len(per_clip) == m["clips"] == m["teacher"]["clips"]
+    assert m["success_rate"] == pytest.approx(np.mean([r["success"] for r in per_clip]))
+    assert m["mpjpe_mm"] == pytest.approx(np.mean([r["mpjpe_mm"] for r in per_clip]))
+    assert m["mpjpe_mm"] != m["teacher"]["mpjpe_mm"]
+    # the useful-action-space check: from standing starts, random latents from the prior stay
+    # up, by a margin over random PD targets, which fall.
+    # Measured (30-step horizon, 8 episodes): prior 30.0 steps, all up; uniform 10.6, none
+    # up; N(0, 0.3) 16.9, 1 of 8 up; holding the mean pose 30.0
+    st = m["standing"]
+    assert (st["num_steps"], st["episodes"]) == (30, 8)
+    prior, uniform, normal = (st[k] for k in ("prior", "random_uniform", "random_normal"))
+    assert prior["mean_steps"] >= 2.0 * uniform["mean_steps"], st
+    assert prior["mean_steps"] >= 1.5 * normal["mean_steps"], st
+    assert prior["still_up_frac"] >= 0.75 and uniform["still_up_frac"] <= 0.25, st
+    assert st["hold_mean_pose"]["still_up_frac"] == 1.0, st  # the reference stands throughout
+    assert json.loads((tmp_path / "metrics.json").read_text()) == json.loads(json.dumps(m))
     for name in ("pulse.pt", "config.json", "revision.txt", "eval_per_clip.json", "README.md"):
         assert (model / name).is_file(), name
     latent = LatentActions.load(model)

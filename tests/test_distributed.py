@@ -157,10 +157,10 @@ def test_relaunch_execs_torchrun_only_when_asked(monkeypatch):
         distributed.resolve_backend("mpi")
 
 
-@pytest.mark.slow
-def test_two_process_distillation_resumes_on_every_rank(mini_library, tmp_path):
-    """distill_prior with nproc 2 (about a minute on 2 cores): DAgger on both ranks, one history,
-    and a finished run asked for one more iteration resumes on both ranks."""
+def test_two_process_distillation_resumes_on_every_rank_after_a_kill(mini_library, tmp_path):
+    """distill_prior with nproc 2 (about 35 s on 2 busy cores): DAgger on both ranks, killed
+    (SIGKILL, every process) mid-run, then resumed on both ranks from the newest checkpoint,
+    one history with no iteration lost or repeated."""
     import dataclasses
 
     from pdc.config import from_dict
@@ -178,28 +178,33 @@ def test_two_process_distillation_resumes_on_every_rank(mini_library, tmp_path):
                {"success_rate": 0.0, "mpjpe_mm": 0.0, "samples": 0})
     env.sim.close()
 
-    def run(iterations: int) -> str:
-        section = {"seed": 0, "num_envs": 4, "num_threads": 1, "torch_threads": 1, "nproc": 2,
-                   "dist_backend": "gloo",
-                   "model": {"latent_dim": 8, "encoder_hidden": [32], "decoder_hidden": [32],
-                             "prior_hidden": [16]},
-                   "dagger": {"iterations": iterations, "horizon": 8, "epochs": 1,
-                              "minibatches": 2, "save_every": 1, "progress": False},
-                   "standing": {"num_steps": 10}}
-        (tmp_path / "params.yaml").write_text(yaml.safe_dump({"distill_prior": section}))
-        proc = start_stage("distill_prior.py", tmp_path, params=tmp_path / "params.yaml",
-                           teacher=teacher, motions=mini_library, checkpoints=tmp_path / "ckpt",
+    iterations, folder = 5, tmp_path / "ckpt"
+    section = {"seed": 0, "num_envs": 4, "num_threads": 1, "torch_threads": 1, "nproc": 2,
+               "dist_backend": "gloo",
+               "model": {"latent_dim": 8, "encoder_hidden": [32], "decoder_hidden": [32],
+                         "prior_hidden": [16]},
+               "dagger": {"iterations": iterations, "horizon": 8, "epochs": 1,
+                          "minibatches": 2, "save_every": 1, "keep_checkpoints": 10,
+                          "progress": False},
+               "standing": {"num_steps": 10}}
+    (tmp_path / "params.yaml").write_text(yaml.safe_dump({"distill_prior": section}))
+
+    def start():
+        return start_stage("distill_prior.py", tmp_path, params=tmp_path / "params.yaml",
+                           teacher=teacher, motions=mini_library, checkpoints=folder,
                            out=tmp_path / "model", metrics=tmp_path / "metrics.json",
                            plots=tmp_path / "train.csv")
-        out, _ = proc.communicate(timeout=300)
-        assert proc.returncode == 0, out
-        return out
 
-    run(2)
-    assert (tmp_path / "ckpt" / "ckpt_000002.rank1.pt").is_file()
-    out = run(3)
-    assert out.count("resumed from") == 2
+    _kill_tree_after(start(), folder / "ckpt_000002.pt")
+    left = max(it for it, _ in ckpt.list_checkpoints(folder))
+    assert 2 <= left < iterations and not (tmp_path / "metrics.json").exists()
+    assert ckpt.rank_checkpoint_path(folder, left, 1).is_file()  # rank 1's part beside it
+    proc = start()
+    out, _ = proc.communicate(timeout=300)
+    assert proc.returncode == 0, out
+    assert out.count(f"resumed from {folder / f'ckpt_{left:06d}.pt'}") == 2  # both ranks
     metrics = json.loads((tmp_path / "metrics.json").read_text())
-    assert metrics["iterations"] == 3 and metrics["samples"] == 3 * 2 * 4 * 8
-    rows = list(csv.DictReader((tmp_path / "ckpt" / "history.csv").open()))
-    assert [int(r["iteration"]) for r in rows] == [1, 2, 3]
+    assert metrics["iterations"] == iterations
+    assert metrics["samples"] == iterations * 2 * 4 * 8  # 2 ranks x 4 envs x horizon 8
+    rows = list(csv.DictReader((folder / "history.csv").open()))
+    assert [int(r["iteration"]) for r in rows] == list(range(1, iterations + 1))

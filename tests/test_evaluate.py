@@ -7,6 +7,7 @@ from __future__ import annotations
 import base64
 import json
 import os
+import re
 import subprocess
 import sys
 
@@ -160,11 +161,190 @@ def test_report_reads_the_kitchen_evaluators_nested_splits():
     assert "| kitchen | train | train | mug | 4 | 25.0 | n/a |" in text
 
 
+PAPER_RESULTS = REPO.parent / "shared" / "paper" / "results.md"
+TABLE1_METHODS = {"Omnigrasp (state oracle)": "state", "PDC-RGB": "rgb", "PDC-RGBD": "rgbd",
+                  "PDC-stereo": "stereo"}
+
+
+def _md_tables(text: str) -> list[tuple[list[str], list[list[str]]]]:
+    """Every markdown table of ``text``: (header cells, body rows of cells)."""
+    tables, block = [], []
+    for line in text.splitlines() + [""]:
+        if line.startswith("|"):
+            block.append([c.strip() for c in line.strip().strip("|").split("|")])
+        elif block:
+            rows = [r for r in block[1:] if not set("".join(r)) <= set("-: ")]
+            tables.append((block[0], rows))
+            block = []
+    return tables
+
+
+def _published() -> dict[str, set[float]]:
+    """The paper's figures in ../shared/paper/results.md, under the report's keys (a figure
+    the paper gives in two rows, IsaacGym and IsaacLab, has both values)."""
+    if not PAPER_RESULTS.is_file():
+        pytest.skip(f"{PAPER_RESULTS} absent (../shared is not beside the checkout): nothing "
+                    "to check the report's paper columns against")
+    out: dict[str, set[float]] = {}
+
+    def put(key, value):
+        out.setdefault(key, set()).add(float(value))
+
+    for header, rows in _md_tables(PAPER_RESULTS.read_text()):
+        if header[:2] == ["method", "vision"]:  # Table 1, tabletop
+            for split in ("train", "test"):
+                j = header.index(f"{split} Succ")
+                for r in rows:
+                    put(f"tabletop/{TABLE1_METHODS[r[0]]}/{split}/succ", r[j])
+                    put(f"tabletop/{TABLE1_METHODS[r[0]]}/{split}/e_pos_mm", r[j + 1])
+        elif header[0] == "split":  # Table 2, kitchen objects
+            for r in rows:
+                objects, scenes = re.fullmatch(r"GRAB-(\w+) objects, (\w+) scenes", r[0]).groups()
+                for name, v in zip(header[1:], r[1:]):
+                    put(f"kitchen/{scenes}_scenes/{objects}_objects/"
+                        f"{'e_pos_mm' if name == 'E_pos' else name.lower()}", v)
+        elif header[0] == "drawers":  # Table 2, drawers
+            for r in rows:
+                for name, v in zip(header[1:], r[1:]):
+                    put(f"kitchen/drawers/{r[0].split()[0]}_scenes/{name.lower()}", v)
+        elif header[:2] == ["method", "Succ %"]:  # imitation on AMASS
+            for r in rows:
+                put(f"imitation/{r[0].split(',')[0].lower().replace('-', '_')}/succ", r[1])
+        elif header == ["object", "tabletop", "kitchen"]:  # per object, PDC-stereo
+            for r in rows:
+                name = r[0].removesuffix(" (test)")
+                put(f"tabletop/stereo/object/{name}/succ", r[1])
+                put(f"kitchen/object/{name}/succ", r[2])
+    # 4 methods x 2 splits x (Succ, E_pos); 3 x 4 kitchen; 2 x 2 drawers; PHC-X, PULSE-X; 30
+    # objects x (tabletop, kitchen): a change of results.md's layout must not pass unnoticed
+    assert len(out) == 16 + 12 + 4 + 2 + 60, sorted(out)
+    assert out["tabletop/stereo/train/succ"] == {96.4} and out["imitation/phc_x/succ"] == {99.9}
+    return out
+
+
+def _full_evals(objects: dict[str, list[str]]) -> dict:
+    """Metrics with every cell the report can fill: the four tabletop inputs, every kitchen
+    split, PHC-X; per-object rows for ``objects`` (split -> names)."""
+    def tabletop(split):
+        return {"status": "ok", "episodes": 4, "success_rate": 0.5, "epos_mm": 100.0,
+                "per_object": {o: {"episodes": 1, "success_rate": 0.5, "epos_mm": 100.0}
+                               for o in objects[split]}}
+
+    compute = {"samples": 1000, "hours": 1.0}
+    models = {"tabletop_state": {"kind": "state"}}
+    models.update({f"tabletop_{m}": {"kind": "visual", "modality": m, "image_size": 80}
+                   for m in ("rgb", "rgbd", "stereo")})
+    for m in models.values():
+        m.update(splits={s: tabletop(s) for s in ("train", "test")}, compute=compute)
+    kitchen = {f"{s}_scenes": {f"{o}_objects": {
+        "episodes": 4, "episodes_object": 2, "succ_search": 0.5, "succ_grasp": 0.5,
+        "succ_traj": 0.5, "e_pos_mm": 100.0, "episodes_drawer": 2, "drawer_succ_search": 0.5,
+        "succ_drawer": 0.5, "per_object": {n: {"episodes": 1, "succ_traj": 0.5}
+                                           for n in objects[o]}}
+        for o in ("train", "test")} for s in ("train", "test")}
+    imitation = {"summary": {"clips": 1, "success_rate": 1.0, "mpjpe_mm": 30.0,
+                             "g_mpjpe_mm": 30.0, "acc_mm_per_frame2": 1.0,
+                             "vel_mm_per_frame": 1.0}, "per_clip": {}, "compute": compute}
+    return {"tabletop": {"task": "tabletop", "status": "ok", "models": models},
+            "kitchen": {"task": "kitchen", "status": "ok",
+                        "models": {"kitchen": {"splits": kitchen, "compute": compute}}},
+            "imitation": {"task": "imitation", "status": "ok", "models": {"phc_x": imitation}}}
+
+
+def _report_paper_cells(text: str) -> dict[str, str]:
+    """key -> the text of each ``paper`` cell of the report, the key read from the table's
+    own row and column labels (not from the report's code)."""
+    def metric(h):
+        return h.lower().removesuffix(" %").replace(" ", "_")
+
+    cells = {}
+    for header, rows in _md_tables(text):
+        if "paper" not in header:
+            continue
+        for r in rows:
+            split = None
+            for j, h in enumerate(header):
+                split = h.split()[0] if h.endswith("objects: Succ %") else split
+                if h != "paper":
+                    continue
+                m = metric(header[j - 1])
+                if header[:2] == ["policy", "input"]:  # tabletop, Table 1
+                    mod = r[0][4:] if r[0].startswith("PDC ") else "state"
+                    key = (f"tabletop/{mod}/compute/{m}" if m in ("samples", "hours") else
+                           f"tabletop/{mod}/{split}/{'succ' if 'succ' in m else m}")
+                elif header[:4] == ["policy", "objects", "object", "episodes"]:
+                    mod = r[0][4:] if r[0].startswith("PDC ") else "state"
+                    key = f"tabletop/{mod}/object/{r[2]}/succ"
+                elif header[:4] == ["policy", "scenes", "objects", "episodes"]:
+                    key = f"kitchen/{r[1]}_scenes/{r[2]}_objects/{m}"
+                elif header[:3] == ["policy", "scenes", "episodes"]:
+                    key = f"kitchen/drawers/{r[1]}_scenes/{m}"
+                elif header[:4] == ["policy", "scenes", "objects", "object"]:
+                    key = f"kitchen/object/{r[3]}/succ"
+                elif header[0] == "model":
+                    key = f"imitation/{r[0]}/{'compute/samples' if m == 'samples' else m}"
+                else:
+                    raise AssertionError(f"a paper column in an unknown table: {header}")
+                cells[key] = r[j]
+    return cells
+
+
+def _paper_cells() -> tuple[dict[str, set[float]], dict[str, str]]:
+    published = _published()
+    objects = {"train": [], "test": []}
+    for line in PAPER_RESULTS.read_text().splitlines():
+        if line.startswith("| ") and line.count("|") == 4 and line.split("|")[1].strip() \
+                not in ("object", "split", "drawers", "train scenes", "test scenes"):
+            name = line.split("|")[1].strip()
+            objects["test" if name.endswith("(test)") else "train"].append(
+                name.removesuffix(" (test)"))
+    assert (len(objects["train"]), len(objects["test"])) == (25, 5), objects
+    return published, _report_paper_cells(render_report(_full_evals(objects)))
+
+
 def test_paper_figures_name_their_sources():
     from pdc.eval.report import load_paper_figures
-    for key, f in load_paper_figures().items():
+    figures = load_paper_figures()
+    assert figures
+    for key, f in figures.items():
         assert f["source"] and isinstance(f["value"], (int, float)) and f["unit"], key
-        assert f["checked_against_paper"] in (True, False)
+        assert isinstance(f["checked_against_paper"], bool), key
+
+
+def test_the_reports_paper_columns_agree_with_the_papers_tables():
+    """Every paper cell of the report that shows a figure shows the paper's, as
+    ../shared/paper/results.md gives it, in the row and column the paper gives it for; a
+    figure the paper's tables do not hold is marked † (not checked). The report has a paper
+    cell for every figure of the paper's tables."""
+    published, cells = _paper_cells()
+    # (the report's imitation table is PHC-X's: PULSE-X's imitation success has no row)
+    assert set(published) - set(cells) == {"imitation/pulse_x/succ"}, set(published) - set(cells)
+    compared = 0
+    for key, cell in cells.items():
+        if cell == "n/a":
+            continue
+        value = float(cell.removesuffix(" †").replace(",", ""))
+        if key in published:
+            assert value in published[key], (key, cell, published[key])
+            compared += 1
+        else:
+            assert cell.endswith(" †"), (key, cell)
+    assert compared >= 3  # tabletop stereo train and test Succ, PHC-X Succ (measured: 3)
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "pdc/eval/paper_figures.json lacks most of the paper's figures: of the 94 figures "
+    "../shared/paper/results.md gives, the report shows 3 (90 cells show n/a: every E_pos, "
+    "the state, RGB and RGBD rows, all of Table 2, the drawers, per object; PULSE-X's "
+    "imitation has no row), and its tabletop/stereo/compute/hours is 240 (10 days) where "
+    "results.md gives the tabletop about 5 days (the kitchen fine-tuning 5 more)"))
+def test_the_reports_paper_columns_show_every_published_figure():
+    published, cells = _paper_cells()
+    missing = sorted(k for k in published if cells.get(k, "n/a") == "n/a")
+    days = re.search(r"tabletop about (\d+) days", PAPER_RESULTS.read_text())
+    hours = cells["tabletop/stereo/compute/hours"]
+    assert not missing, missing
+    assert hours.removesuffix(" †") == f"{24 * int(days[1]):g}", hours
 
 
 def test_training_compute_sums_the_curve(tmp_path):
@@ -221,5 +401,16 @@ def test_stage_writes_every_declared_metrics_file_and_the_report(tmp_path):
     assert toy["models"]["toy"]["compute"] == {"samples": None, "iterations": None, "hours": None}
     assert json.loads((tmp_path / "eval_kitchen.json").read_text())["status"] == "not run"
     assert out["kitchen"]["status"] == "not run"
+    assert set(out) == {"toy", "kitchen"}
+    assert sorted(p.name for p in tmp_path.glob("eval_*.json")) == ["eval_kitchen.json",
+                                                                    "eval_toy.json"]
+    # the report reads the metrics files back: the kitchen's reason, the tasks not evaluated
+    # named by their missing file
     report = (tmp_path / "reports" / "report.md").read_text()
-    assert "## Kitchens (the paper's Table 2)" in report and "not run" in report
+    kitchen = report[report.index("## Kitchens (the paper's Table 2)"):
+                     report.index("## Motion imitation")]
+    assert out["kitchen"]["reason"].startswith(f"no trained model under {tmp_path / 'models'}")
+    assert f"not run: {out['kitchen']['reason']}" in kitchen
+    assert "| kitchen | train | train | not run |" in kitchen
+    for task in ("tabletop", "imitation", "prior"):
+        assert f"not run: metrics/eval_{task}.json does not exist" in report, task

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-from conftest import kill_after_checkpoint, start_stage
+from conftest import REPO, kill_after_checkpoint, start_stage
 from test_objects import stage  # noqa: F401  (the shared extract_pregrasps run)
 from test_tabletop import inputs  # noqa: F401  (the mini tabletop inputs)
 
@@ -156,6 +156,35 @@ def test_scenes_rotate_across_envs_and_checkpoint(paths):
     fresh.close()
 
 
+@pytest.mark.xfail(strict=True, reason=(
+    "kitchen reward (issue 22), measured: holding the standing pose in the two mini kitchens "
+    "(8 envs each) pays 0.016 per step overall, but 7 of 16 episodes pay less than nothing "
+    "(the lowest -0.088 per step): look_at is negative facing away from the target (down to "
+    "-0.041 a step; the spawn yaw is uniformly random) and approach is negative while the "
+    "hands drift or the humanoid falls; every episode is terminated (10 fallen, 6 "
+    "no_contact); with 16 envs per kitchen: -0.004 per step, 21 of 32 episodes negative"))
+def test_standing_idle_earns_a_positive_reward_per_step(paths):
+    """The pipeline's kitchen task (params.yaml ``train_kitchen.env``: rewards, terminations,
+    schedule; object and drawer tasks), the humanoid holding its standing pose (joint
+    actions: the library's mean standing pose): every idle episode pays a positive reward per
+    step, as in the tabletop (test_tabletop), so that surviving is never worth less than
+    being terminated."""
+    import yaml
+    from test_tabletop import idle_figures, idle_first_episodes
+    section = yaml.safe_load((REPO / "params.yaml").read_text())["train_kitchen"]["env"]
+    cfg = from_dict(TrainKitchenConfig, {"num_threads": 1,
+                                         "env": {**section, "action_space": "joints"}})
+    env = make_kitchen_env(cfg, paths, "train", "train", 8, "stereo", 16, 0)
+    runs = []
+    for sub in env.envs:  # each kitchen's state env (the reward needs no image)
+        k = sub.env
+        hold = torch.from_numpy(k.mean_pose_action()).float().expand(k.num_envs, -1)
+        runs.append(idle_first_episodes(k, hold))
+    env.close()
+    idle = idle_figures(runs)
+    assert idle["per_step"] > 0.0 and idle["lowest_episode"] > 0.0, idle
+
+
 def _drawer_env(paths):
     env = _env(paths, n=2, terminations={}).envs[0]
     env.reset()
@@ -254,6 +283,30 @@ def _tiny_params(path: Path, iterations: int) -> Path:
     return path
 
 
+def check_kitchen_summary(s: dict, scenes: set[str], objects: set[str]) -> None:
+    """One split's summary (``pdc.eval.kitchen.summarize_kitchen``, as JSON: NaN is null):
+    one episode in each kitchen of ``scenes`` (one env per kitchen: the kitchens alternate
+    object and drawer tasks), objects of ``objects`` only, rates in [0, 1] with Succ_traj <=
+    Succ_grasp (a transport needs a pick-up), drawer figures only where drawers were tasks."""
+    assert "skipped" not in s, s
+    per_scene = s["per_scene"]
+    assert set(per_scene) == scenes and all(r["episodes"] == 1 for r in per_scene.values())
+    drawers = len(scenes) // 2  # wall_b's single env has the drawer task, wall_a's the object
+    assert (s["episodes"], s["episodes_drawer"]) == (len(scenes), drawers)
+    assert s["episodes_object"] + s["episodes_drawer"] == s["episodes"]
+    assert 0.0 <= s["succ_search"] <= 1.0
+    assert 0.0 <= s["succ_traj"] <= s["succ_grasp"] <= 1.0
+    assert (s["e_pos_mm"] is None) == (s["succ_grasp"] == 0.0)
+    for key in ("succ_drawer", "drawer_succ_search", "drawer_open"):
+        assert (s[key] is None) == (drawers == 0), key
+        assert s[key] is None or 0.0 <= s[key] <= 1.0 + 1e-9, key
+    per = s["per_object"]
+    assert per and set(per) <= objects, per
+    assert sum(r["episodes"] for r in per.values()) == s["episodes_object"]
+    assert sum(r["episodes"] * r["succ_traj"] for r in per.values()) == pytest.approx(
+        s["episodes_object"] * s["succ_traj"])
+
+
 def test_stage_warm_starts_trains_resumes_after_a_kill(paths, tmp_path):
     params = _tiny_params(tmp_path / "params.yaml", 40)
     flags = dict(kitchens=paths.kitchens, objects=paths.objects, pregrasps=paths.pregrasps,
@@ -269,13 +322,20 @@ def test_stage_warm_starts_trains_resumes_after_a_kill(paths, tmp_path):
     assert proc.returncode == 0, out
     m = json.loads((tmp_path / "m.json").read_text())
     assert m["iterations"] == left + 1 and m["samples"] == (left + 1) * 4 * 2
-    for scenes in ("train_scenes", "test_scenes"):
-        for objects in ("train_objects", "test_objects"):
-            r = m[scenes][objects]
-            assert "skipped" in r or {"succ_search", "succ_grasp", "succ_traj", "e_pos_mm",
-                                      "succ_drawer", "per_object"} <= set(r)
-    assert "succ_search" in m["train_scenes"]["train_objects"]
-    assert "succ_search" in m["warm_start"]["train_scenes"]["train_objects"]
+    # every split is evaluated (the mini objects have test pre-grasps, the index a test
+    # kitchen): eval_envs_per_scene 1 x 1 round per scene, so 2 in the train kitchens, 1 in
+    # the test one (one env per kitchen: its first row, an object task)
+    from pdc.envs.tabletop_scene import GraspSet
+    names = {s: set(GraspSet.load(paths.pregrasps, paths.objects, s).objects)
+             for s in ("train", "test")}
+    assert names["train"] and names["test"] and not names["train"] & names["test"]
+    kitchens = {"train": {"wall_a", "wall_b"}, "test": {"wall_test"}}
+    for scenes in ("train", "test"):
+        for objects in ("train", "test"):
+            check_kitchen_summary(m[f"{scenes}_scenes"][f"{objects}_objects"],
+                                  kitchens[scenes], names[objects])
+    check_kitchen_summary(m["warm_start"]["train_scenes"]["train_objects"],
+                          kitchens["train"], names["train"])
     from pdc.train.kitchen import load_kitchen_policy
     policy, resolved = load_kitchen_policy(tmp_path / "model")
     assert resolved["scenes"] == ["wall_a", "wall_b"] and policy.is_recurrent

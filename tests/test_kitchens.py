@@ -1,6 +1,7 @@
-"""Kitchen synthesis (`synth_kitchens`): scenes compile, a humanoid stands at a spawn point,
-placements hold an object on their support only, drawers open along their axis, and a
-failing configuration is retried and kept out of the index."""
+"""Kitchen synthesis (`synth_kitchens`), on one freshly built kitchen of each of the six layouts
+and the tabletop: scenes compile, a humanoid stands at a spawn point, placements hold an object
+on their support only, drawers open along their axis, and a failing configuration is retried
+and kept out of the index."""
 
 from __future__ import annotations
 
@@ -11,25 +12,28 @@ import mujoco
 import numpy as np
 import pytest
 
-from pdc.scenes.build import build_scene, synth_kitchens
+from pdc.scenes.build import synth_kitchens
 from pdc.scenes.config import SynthKitchensConfig
 from pdc.scenes.load import Scene, attach_humanoid, read_index, yaw_quat
 from pdc.scenes.mjcf import HANDLE_GROUP
 
 REPO = Path(__file__).resolve().parents[1]
-ARTIFACT = REPO / "data" / "processed" / "kitchens"
+LAYOUTS = ("kitchen_single_wall", "kitchen_galley", "kitchen_l_shaped", "kitchen_u_shaped",
+           "kitchen_peninsula", "kitchen_island")
 
 
 @pytest.fixture(scope="module")
 def scenes(tmp_path_factory) -> list[Scene]:
-    """A freshly built single-wall kitchen, plus every scene of the artifact if it exists."""
-    folder = tmp_path_factory.mktemp("kitchens") / "kitchen_single_wall_000"
-    build_scene("kitchen_single_wall", 0, folder, SynthKitchensConfig())
-    out = [Scene.load(folder)]
-    if (ARTIFACT / "index.json").is_file():
-        out += [Scene.load(ARTIFACT / s["id"]) for s in read_index(ARTIFACT)]
-        out.append(Scene.load(ARTIFACT / "tabletop"))
-    return out
+    """One freshly built kitchen of every layout and the tabletop, as the synth_kitchens stage
+    builds them (its default config: one configuration per layout, two worker processes;
+    about 10 s a kitchen on one core)."""
+    out = tmp_path_factory.mktemp("kitchens")
+    stats = synth_kitchens(SynthKitchensConfig(workers=2), out)
+    assert stats["per_layout"] == dict.fromkeys(LAYOUTS, 1), stats  # none left out
+    assert not stats["failed_configurations"], stats["failed_configurations"]
+    found = [Scene.load(out / s["id"]) for s in read_index(out)]
+    assert sorted(s.info["layout"] for s in found) == sorted(LAYOUTS)
+    return found + [Scene.load(out / "tabletop")]
 
 
 def test_scenes_compile_and_have_their_precomputations(scenes):
@@ -141,7 +145,6 @@ def test_failing_configuration_is_retried_and_left_out_of_the_index(tmp_path):
 def test_params_section_parses_and_refuses_unknown_keys():
     from pdc.config import from_dict, load_section
     cfg = load_section(SynthKitchensConfig, "synth_kitchens", REPO / "params.yaml")
-    assert set(cfg.layouts) == {"kitchen_single_wall", "kitchen_galley", "kitchen_l_shaped",
-                                "kitchen_u_shaped", "kitchen_peninsula", "kitchen_island"}
+    assert set(cfg.layouts) == set(LAYOUTS) == set(SynthKitchensConfig().layouts)
     with pytest.raises(ValueError, match="unknown key"):
         from_dict(SynthKitchensConfig, {"tabletop": {"heigth": 1.0}}, "synth_kitchens")

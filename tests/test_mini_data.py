@@ -260,8 +260,23 @@ def test_config_rejects_unknown_keys():
         from_dict(MiniDataConfig, {"sed": 3})
 
 
-def test_stage_help():
+def test_stage_help_and_run(mini, tmp_path):
+    """``stages/mini_data.py`` runs by hand (``--help``) and writes, from its ``--params``
+    section to ``--out``, the very bytes of the library call with those settings."""
+    import yaml
     env = {**os.environ, "PYTHONPATH": str(REPO)}  # also without the editable install
     result = subprocess.run([sys.executable, "stages/mini_data.py", "--help"], cwd=REPO,
                             capture_output=True, text=True, timeout=60, env=env)
-    assert result.returncode == 0 and "--out" in result.stdout
+    assert result.returncode == 0 and "--out" in result.stdout and "--params" in result.stdout
+    params = tmp_path / "params.yaml"
+    params.write_text(yaml.safe_dump({"mini_data": {"seed": 0, "duration_scale": SCALE,
+                                                    "random_reaches": REACHES}}))
+    out = tmp_path / "raw"
+    result = subprocess.run([sys.executable, "stages/mini_data.py", "--out", str(out),
+                             "--params", str(params)], cwd=REPO, capture_output=True, text=True,
+                            timeout=120, env=env)
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert _hashes(out) == _hashes(mini)
+    amass, grab_files = len(list((out / "amass").rglob("*.npz"))), len(grab.SEQUENCES) + 6
+    assert f"mini_data: {amass} AMASS and {grab_files} GRAB files" in result.stdout
+    assert amass == len(CLIPS) + REACHES + 1  # the clips, the reaches, shape.npz

@@ -143,15 +143,35 @@ def test_running_norm_matches_numpy():
 
 
 def test_act_samples_mean_plus_sigma_noise_and_inference_is_mean():
+    """The mean is computed here by hand from the weights (normalise with the running
+    statistics, clip, Linear, SiLU, Linear); ``act`` adds N(0, sigma^2) noise around it, fresh
+    per env and dimension; ``act_inference`` is that mean, deterministic, recording nothing."""
     cfg = PPOConfig(horizon=1, action_sigma=0.05)
     model = MLPActorCritic.from_configs(3, 2, MLPConfig((8,), (8,)), cfg,
                                         generator=torch.Generator().manual_seed(1))
+    with torch.no_grad():  # non-trivial statistics and output bias, so each stage matters
+        model.update_normalizer(3.0 + 2.0 * torch.randn(500, 3,
+                                                       generator=torch.Generator().manual_seed(4)))
+        model.actor[-1].bias.copy_(torch.tensor([0.5, -0.25]))
     ppo = PPO(model, cfg, num_envs=4000, generator=torch.Generator().manual_seed(2))
-    obs = torch.randn(4000, 3, generator=torch.Generator().manual_seed(3))
-    a = ppo.act(obs)
+    obs = 3.0 + 2.0 * torch.randn(4000, 3, generator=torch.Generator().manual_seed(3))
+    obs[0] = 100.0  # beyond the clip (5 standard deviations)
+    norm = model.obs_norm
+    x = ((obs.double() - norm.mean) / torch.sqrt(norm.var + 1e-5)).clamp(-5.0, 5.0)
+    (w1, b1), (w2, b2) = ((m.weight.double(), m.bias.double()) for m in model.actor[::2])
+    h = x @ w1.T + b1
+    want = (h * torch.sigmoid(h)) @ w2.T + b2  # SiLU, the default activation
     mean = ppo.act_inference(obs)
-    assert torch.equal(mean, model.action_mean(obs).detach())
-    assert (a - mean).std().item() == pytest.approx(0.05, rel=0.05)
+    torch.testing.assert_close(mean.double(), want, rtol=1e-5, atol=1e-6)
+    assert torch.equal(ppo.act_inference(obs), mean) and not ppo._pending
+    a = ppo.act(obs)
+    noise = (a - mean).double() / 0.05
+    assert abs(noise.mean().item()) < 4 / math.sqrt(noise.numel())  # centred on the mean
+    assert noise.std().item() == pytest.approx(1.0, rel=0.05)
+    assert noise[:, 0].std().item() == pytest.approx(1.0, rel=0.1)  # every dimension
+    assert abs(torch.corrcoef(noise.T)[0, 1].item()) < 0.1  # independent across dimensions
+    assert torch.equal(ppo._pending["actions"], a)
+    assert not torch.equal(ppo.act(obs), a)  # fresh noise every call
 
 
 def test_update_first_ratio_is_one_and_normaliser_absorbs_rollout():

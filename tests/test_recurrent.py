@@ -6,6 +6,7 @@ tiny memory task that only a recurrent policy solves."""
 from __future__ import annotations
 
 import copy
+import math
 
 import pytest
 import torch
@@ -258,11 +259,31 @@ def test_bytes_per_sample_hand_computed():
     # = 8; scalars 5 x 4 + 1 = 21; hidden 8 x 4 B per 4 steps = 8  ->  181 B
     obs = {"image": torch.zeros(3, 2, 4, 4, 3, dtype=torch.uint8), "proprio": torch.zeros(3, 5)}
     assert bytes_per_sample(obs, 7, 2, hidden_size=8, seq_len=4) == 181
-    # the module docstring's figures: stereo 80x80, proprio 868, critic 1421, act 48, H 128 / 16
+    # the paper's sizes (the module docstring): stereo 80x80 uint8, proprio 868, critic 1421,
+    # act 48 float32, five float32 scalars and a bool, H 128 float32 per seq_len 16 steps
     paper = {"image": torch.zeros(1, 2, 80, 80, 3, dtype=torch.uint8),
              "proprio": torch.zeros(1, 868)}
+    want = 2 * 80 * 80 * 3 * 1 + 868 * 4 + 1421 * 4 + 48 * 4 + (5 * 4 + 1) + 128 * 4 / 16
     per = bytes_per_sample(paper, 1421, 48, 128, 16)
-    assert per == 47801 and per * 192 * 32 == 293_689_344
+    assert per == want
+    float_images = bytes_per_sample({**paper, "image": paper["image"].float()}, 1421, 48, 128, 16)
+    assert float_images - per == 2 * 80 * 80 * 3 * 3  # what storing the images as uint8 saves
+
+
+def test_bytes_per_sample_is_what_the_storage_holds():
+    """Every tensor a recurrent rollout keeps (the storage's fields after compute_returns and
+    the chunk-start hidden states), per (step, env) sample."""
+    model = make_model("stereo", image_size=16)
+    horizon, envs, seq_len = 4, 3, 2
+    ppo = RecurrentPPO(model, PPOConfig(horizon=horizon, seq_len=seq_len, minibatches=1), envs,
+                       torch.Generator().manual_seed(0))
+    rollout([ppo], horizon, envs)
+    g = torch.Generator().manual_seed(9)
+    ppo.compute_returns(random_obs(model, (envs,), g), torch.randn(envs, CRITIC, generator=g))
+    held = sum(v.nbytes for v in ppo.storage.data.values()) + ppo.chunk_hidden.nbytes
+    example = random_obs(model, (1,), g)
+    assert bytes_per_sample(example, CRITIC, ACT, model.hidden_size, seq_len) == \
+        held / (horizon * envs)
 
 
 # -- (6) a memory task, end to end ---------------------------------------------------------------
@@ -316,7 +337,8 @@ def memory_model(env: CueMemoryEnv, recurrent: bool, ppo_cfg: PPOConfig) -> Visu
                                           env.critic_obs_dim, torch.Generator().manual_seed(0))
 
 
-def train_memory(tmp_path, recurrent: bool, iterations: int = 25) -> list[float]:
+def train_memory(tmp_path, recurrent: bool, iterations: int = 25
+                 ) -> tuple[list[float], VisualActorCritic]:
     env = CueMemoryEnv(32)
     ppo_cfg = PPOConfig(horizon=12, seq_len=4, lr=3e-3, epochs=4, minibatches=2,
                         action_sigma=0.5, gamma=0.9)
@@ -328,14 +350,39 @@ def train_memory(tmp_path, recurrent: bool, iterations: int = 25) -> list[float]
     for _ in range(iterations):
         returns.append(runner.collect()["episode/return"])
         runner.ppo.update()
-    return returns
+    return returns, runner.ppo.model
+
+
+def greedy_episodes(model: VisualActorCritic, n: int = 4096) -> tuple[float, float]:
+    """One episode in each of ``n`` envs with the action means: (mean return, mean cue)."""
+    env = CueMemoryEnv(n, seed=11)
+    obs, hidden = env.reset(), model.initial_hidden(n)
+    cue, total = env.cue.clone(), torch.zeros(n)
+    with torch.no_grad():
+        for _ in range(env.episode):
+            mean, hidden = model.step(obs, hidden)
+            obs, reward, *_ = env.step(mean)
+            total += reward
+    return total.mean().item(), cue.mean().item()
 
 
 def test_recurrent_ppo_learns_a_memory_task_feed_forward_cannot(tmp_path):
-    rec = train_memory(tmp_path, True)
-    ff = train_memory(tmp_path, False)
+    rec, rec_model = train_memory(tmp_path, True)
+    ff, ff_model = train_memory(tmp_path, False)
     assert abs(rec[0]) < 0.5 and rec[-1] > 2.5, rec  # recalls the cue at the later steps
-    assert max(ff[-5:]) < 1.5, ff  # without memory only the first step pays
+    rec_greedy, _ = greedy_episodes(rec_model)
+    ff_greedy, cue = greedy_episodes(ff_model)
+    assert rec_greedy > 2.9, rec_greedy  # measured 3.0
+    # The feed-forward ceiling: only step 0 sees the cue (pays at most 1); later steps see
+    # the same grey image and step number in every env, so a deterministic policy plays one
+    # action c_t there whatever the cue and earns c_t x mean(cue): at most 1 + 2 |mean(cue)|
+    # (measured 1.006 under 1.015 with 4,096 episodes).
+    assert ff_greedy <= 1.0 + 2.0 * abs(cue) + 1e-6, (ff_greedy, cue)
+    assert ff_greedy > 0.8, ff_greedy  # it did learn the first step
+    # While training (sampled actions) the same ceiling of 1 in expectation; the last 5
+    # collections are 640 episodes of returns in [-3, 3] (std <= 3): at most 4 standard
+    # errors above it (measured 1.005; the greedy check above is the tight one)
+    assert sum(ff[-5:]) / 5 < 1.0 + 4 * 3.0 / math.sqrt(5 * 128), ff
 
 
 def test_recurrent_runner_checkpoints_the_hidden_state(tmp_path):

@@ -10,12 +10,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-from conftest import kill_after_checkpoint, start_stage
+from conftest import REPO, kill_after_checkpoint, start_stage
 from test_objects import stage  # noqa: F401  (the shared extract_pregrasps run, built once)
 
 from pdc.config import from_dict
 from pdc.envs.latent import IMITATION_GOAL_DIM, PROPRIO_DIM
-from pdc.envs.tabletop import TabletopConfig
+from pdc.envs.tabletop import HEAD, TabletopConfig
 from pdc.models.pulse import Pulse, PulseConfig, save_pulse
 from pdc.scenes.config import SynthKitchensConfig
 from pdc.scenes.config import TabletopConfig as TableScene
@@ -74,11 +74,14 @@ def test_reset_puts_the_object_on_the_table_and_the_humanoid_in_the_spawn_region
         for o in range(len(sc.grasps.objects)):
             if o != env.obj[i]:
                 assert state.qpos[i, sc.obj_qpos[o]] < -2.0
-    # a second of standing still (zero latent) leaves the object resting within 2 cm
+    # a second of standing still (zero latent) leaves the object resting within 2 cm: every
+    # env still in its first episode (none reset, so ``pos`` is still its object's start)
     for _ in range(30):
-        env.step(torch.zeros(4, 48))
+        _, _, term, trunc, _ = env.step(torch.zeros(4, 48))
+        assert not (term | trunc).any()
+    assert (env.t == 30).all()
     moved = np.linalg.norm(env._object_pose(env.sim.state())[0] - pos, axis=-1)
-    assert (moved[env.t == 30] < 0.02).all()
+    assert (moved < 0.02).all(), moved
     env.close()
 
 
@@ -121,20 +124,87 @@ def test_time_out_and_schedule(inputs):
                terminations={})
     env.reset()
     assert env.episode_steps == 18
-    truncated = None
-    for _ in range(env.episode_steps):
-        _, _, term, truncated, info = env.step(torch.zeros(2, 48))
-    assert truncated.all() or (term | truncated).all()
-    assert "success" in info["episode_metrics"]
+    assert (env.contact_start, env.contact_end) == (6, 12)  # 0.2 s at 30 Hz, then 0.2 s more
+    for step in range(1, env.episode_steps + 1):
+        _, _, term, trunc, info = env.step(torch.zeros(2, 48))
+        assert not term.any(), step  # no termination configured: nothing ends it early
+        assert trunc.all() == (step == env.episode_steps) and trunc.any() == trunc.all(), step
+        ended = info["episode_metrics"]
+        assert len(ended.get("success", [])) == (2 if step == env.episode_steps else 0), step
+    # standing still picks nothing up: no success, no E_pos; then a new episode has begun
+    assert ended["success"].tolist() == [0.0, 0.0] and ended["picked"].tolist() == [0.0, 0.0]
+    assert torch.isnan(ended["epos_mm"]).all()
+    assert (env.t == 0).all()
     env.close()
 
 
+def idle_first_episodes(env, action: torch.Tensor) -> dict:
+    """Step ``env`` with the same ``action`` [N, act_dim] every step until each env's first
+    episode has ended. Per env [N]: that episode's return, its steps, whether it was
+    terminated (not timed out); and each reward term's sum over those steps."""
+    env.reset()
+    n = env.num_envs
+    live = np.ones(n, bool)
+    out = {"return": np.zeros(n), "steps": np.zeros(n, int), "terminated": np.zeros(n, bool),
+           "terms": {}}
+    while live.any():
+        _, reward, term, trunc, info = env.step(action)
+        out["return"] += np.where(live, reward.numpy(), 0.0)
+        out["steps"] += live
+        for k, v in info["reward_terms"].items():
+            out["terms"][k] = out["terms"].get(k, 0.0) + float(v.numpy()[live].sum())
+        ended = live & (term | trunc).numpy()
+        out["terminated"] |= ended & term.numpy()
+        live &= ~ended
+    return out
+
+
+def idle_figures(runs: list[dict]) -> dict:
+    """The reward per step of idle episodes (``idle_first_episodes`` results): over every step
+    of every episode, the lowest episode's, how many episodes paid less than nothing, each
+    term's share per step, and how many episodes a termination ended."""
+    ret = np.concatenate([r["return"] for r in runs])
+    steps = np.concatenate([r["steps"] for r in runs])
+    terms = {k: round(float(sum(r["terms"][k] for r in runs) / steps.sum()), 4)
+             for k in runs[0]["terms"]}
+    return {"per_step": round(float(ret.sum() / steps.sum()), 4),
+            "lowest_episode": round(float((ret / steps).min()), 4),
+            "negative": f"{int((ret < 0).sum())} of {len(ret)}", "terms": terms,
+            "terminated": int(sum(r["terminated"].sum() for r in runs))}
+
+
+def test_standing_idle_earns_a_positive_reward_per_step(inputs):
+    """The pipeline's tabletop task (params.yaml ``train_oracle.env``: rewards, terminations,
+    schedule), the humanoid holding its standing pose (joint actions: the library's mean
+    standing pose, which stands, see test_joint_action_space): every idle episode pays a
+    positive reward per step, so that surviving is never worth less than being terminated.
+    Measured: 0.029 per step, the lowest episode 0.006 (8 episodes, all ended by no_contact)."""
+    import yaml
+
+    section = yaml.safe_load((REPO / "params.yaml").read_text())["train_oracle"]["env"]
+    env = make_tabletop_env(from_dict(TabletopConfig, {**section, "action_space": "joints"}), 8,
+                            4, 1, 0, inputs)
+    hold = torch.from_numpy(env.mean_pose_action()).float().expand(8, -1)
+    idle = idle_figures([idle_first_episodes(env, hold)])
+    env.close()
+    assert idle["per_step"] > 0.0 and idle["lowest_episode"] > 0.0, idle
+
+
 def test_joint_action_space(inputs):
-    env = _env(inputs, n=2, action_space="joints")
+    env = _env(inputs, n=2, action_space="joints", terminations={})
     env.reset()
     assert env.act_dim == 153
+    # the action is the PD targets themselves (in units of half the joint ranges): no decoder
+    mean = np.clip(env._starts["dof_pos"].mean(axis=0), env.ctrl_lo, env.ctrl_hi)
     a = torch.from_numpy(env.mean_pose_action()).float().expand(2, -1)
-    obs, *_ = env.step(a)
+    for _ in range(30):  # a second holding the library's mean standing pose
+        obs, *_ = env.step(a)
+    np.testing.assert_allclose(env.targets, np.broadcast_to(mean, (2, 153)), atol=1e-6)
+    state = env.sim.state()
+    err = np.abs(state.dof_pos - mean).mean(axis=1)
+    head = state.body_pos[:, HEAD, 2]
+    assert (err < 0.1).all(), err  # the PD servos track the targets (rad, mean over joints)
+    assert (head > 1.3).all(), head  # and the humanoid still stands
     assert torch.isfinite(obs).all()
     env.close()
 
@@ -152,6 +222,31 @@ def test_agent_view_has_the_overlays(inputs):
             want = [160, 32, 240] if used[i, side] else [255, 255, 255]
             assert stereo[i, 0, r, c].tolist() == want
     env.close()
+
+
+def check_tabletop_summary(m: dict, episodes: int, objects: list[str]) -> None:
+    """The evaluation summary of a tabletop stage (``pdc.eval.tabletop.summarize``, as written
+    to JSON: NaN is null) holds ``episodes`` episodes of ``objects``, with consistent counts,
+    rates in [0, 1] that agree by hand and by object, and distances in metres."""
+    assert m["episodes"] == episodes
+    groups = {g: m[f"episodes_{g}"] for g in ("left", "right", "both")}
+    assert sum(groups.values()) == episodes, groups
+    assert 0.0 <= m["success_rate"] <= m["pick_rate"] <= 1.0  # a success is picked up first
+    hits = 0.0
+    for g, n in groups.items():
+        rate = m[f"success_{g}"]
+        assert (rate is None) if n == 0 else 0.0 <= rate <= 1.0, (g, n, rate)
+        hits += n * (rate or 0.0)
+    assert hits == pytest.approx(m["success_rate"] * episodes)
+    per = m["per_object"]
+    assert per and set(per) <= set(objects), per
+    assert sum(r["episodes"] for r in per.values()) == episodes
+    assert sum(r["episodes"] * r["success_rate"] for r in per.values()) == pytest.approx(hits)
+    # E_pos exists only once something was picked up; then it is a distance in mm
+    assert (m["epos_mm"] is None) == (m["pick_rate"] == 0.0)
+    assert m["epos_mm"] is None or 0.0 < m["epos_mm"] < 2000.0
+    # hands to their pre-grasp (m): the humanoid starts a step or so from the table
+    assert 0.0 < m["min_pregrasp_distance_m"] < 3.0 and 0.0 < m["pregrasp_distance_m"] < 3.0
 
 
 def _stage_flags(inputs, root: Path, params: Path) -> dict:
@@ -183,11 +278,12 @@ def test_stage_writes_model_and_metrics_and_resumes_after_a_kill(inputs, tmp_pat
     assert proc.returncode == 0, out
     m = json.loads((tmp_path / "m.json").read_text())
     assert m["iterations"] == left + 2  # continued, not restarted
-    for key in ("success_rate", "epos_mm", "success_left", "success_right", "success_both",
-                "pregrasp_distance_m", "per_object", "untrained"):
-        assert key in m
+    assert m["samples"] == (left + 2) * 2 * 4  # iterations x 2 envs x horizon 4
+    config = json.loads((tmp_path / "model" / "config.json").read_text())
+    assert config["revision"]
+    check_tabletop_summary(m, 2, config["objects"])  # eval: 1 round x 2 envs
+    check_tabletop_summary(m["untrained"], 2, config["objects"])
     assert (tmp_path / "model" / "policy.pt").is_file()
-    assert json.loads((tmp_path / "model" / "config.json").read_text())["revision"]
     from pdc.train.oracle import load_oracle
     policy, resolved = load_oracle(tmp_path / "model")
     assert resolved["act_dim"] == 48

@@ -12,7 +12,7 @@ import pytest
 import torch
 from conftest import kill_after_checkpoint, start_stage
 from test_objects import stage  # noqa: F401  (the shared extract_pregrasps run)
-from test_tabletop import _env, inputs  # noqa: F401  (the mini tabletop inputs)
+from test_tabletop import _env, check_tabletop_summary, inputs  # noqa: F401  (mini inputs)
 
 from pdc.envs.latent import PROPRIO_DIM
 from pdc.envs.tabletop_visual import VisualTabletopEnv
@@ -77,11 +77,11 @@ def test_stage_trains_resumes_after_a_kill_and_loads_back(inputs, tmp_path):  # 
     assert proc.returncode == 0, out
     m = json.loads((tmp_path / "m.json").read_text())
     assert m["iterations"] == left + 2 and m["modality"] == "stereo" and m["image_size"] == 16
-    for key in ("success_rate", "epos_mm", "success_left", "success_right", "success_both",
-                "pregrasp_distance_m", "min_pregrasp_distance_m", "per_object", "untrained"):
-        assert key in m
+    assert m["samples"] == (left + 2) * 2 * 4  # iterations x 2 envs x horizon 4
     from pdc.train.tabletop import load_tabletop_policy
     policy, resolved = load_tabletop_policy(tmp_path / "model")
+    check_tabletop_summary(m, 2, resolved["objects"])  # eval: 1 round x 2 envs
+    check_tabletop_summary(m["untrained"], 2, resolved["objects"])
     assert policy.is_recurrent and resolved["critic_obs_dim"] == PROPRIO_DIM + 553
     image = torch.zeros((1, 2, 16, 16, 3), dtype=torch.uint8)
     mean, hidden = policy.step({"image": image, "proprio": torch.zeros(1, PROPRIO_DIM)},

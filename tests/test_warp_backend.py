@@ -32,7 +32,9 @@ def model():
 
 @pytest.fixture(scope="module")
 def mjw():
-    return pytest.importorskip("mujoco_warp")
+    return pytest.importorskip(
+        "mujoco_warp", reason="by design: the MuJoCo Warp backend is an optional extra that "
+        "`make test` and CI do not install; `make test-warp` installs it and runs these tests")
 
 
 # ---------------------------------------------------------------- the switch (always runs)
