@@ -58,6 +58,7 @@ train_imitator:
     clip_value: false
   runner:
     iterations: 150         # 154k samples, about 3.5 minutes on 2 cores (CI's mini run)
+    update_threads: 2       # torch threads for the update: 0.40 -> 0.24 s an iteration
     save_every: 10
     keep_checkpoints: 2
     seed: 0

@@ -7,9 +7,10 @@ the physics-only bound for the same envs, in one run.
 The env, networks and PPO settings are the mini ``train_imitator`` params (``--envs`` replaces
 num_envs). Two measurements in this process:
 
-- **physics only**: the same envs stepped ``iterations x horizon`` times with PD targets held
-  at the reference (``sim.set_targets`` + ``sim.step``, nothing else): the bound training
-  cannot beat on this machine;
+- **physics only**: the same envs stepped ``iterations x horizon`` times with PD targets
+  following each env's reference clip (``sim.set_targets`` + ``sim.step``, precomputed
+  targets, nothing else; a held pose would cost less than the moving, contact-making bodies
+  of training): the bound training cannot beat on this machine;
 - **training**: ``warmup`` untimed, then ``iterations`` timed PPO iterations (the runner's
   ``collect`` and ``PPO.update``), with the time split into physics (``sim.step``),
   observations (``env._observe``), the policy (``PPO.act``: the actor and critic forward
@@ -86,14 +87,21 @@ def main() -> None:
     steps = args.iterations * horizon
     load_start = os.getloadavg()[0]
 
-    # physics only: the same envs, targets at the reference, nothing but the simulator
+    # physics only: the same envs from the same kind of starts, PD targets following each
+    # env's reference clip frame by frame (so the bodies move and touch the floor as in
+    # training; a held pose costs less), nothing but the simulator
     env.reset()
-    targets = np.clip(env.reference_action() * env.action_scale, env.ctrl_lo, env.ctrl_hi)
-    for _ in range(horizon):  # warm up
+    refs = [np.clip(env.reference_action() * env.action_scale, env.ctrl_lo, env.ctrl_hi)]
+    for _ in range(steps + horizon - 1):
+        env.t += 1  # the reference only: clamped at each clip's last frame, no resets
+        refs.append(np.clip(env.reference_action() * env.action_scale, env.ctrl_lo,
+                            env.ctrl_hi))
+    env.t[:] = 0
+    for targets in refs[:horizon]:  # warm up
         env.sim.set_targets(targets)
         env.sim.step()
     t0 = time.perf_counter()
-    for _ in range(steps):
+    for targets in refs[horizon:]:
         env.sim.set_targets(targets)
         env.sim.step()
     physics_s = time.perf_counter() - t0
