@@ -63,6 +63,7 @@ class LongRun:
     curve: Callable[[Path, Path], list[dict]]  # (root, checkpoints) -> [{iteration, samples,..}]
     headline: tuple[str, ...]  # the metrics copied into the result
     target: dict[str, tuple[str, float]]  # metric -> (">=" or "<=", value): the run's goal
+    panel: Callable  # (matplotlib axis, x, curve rows, x label): one panel of the curve
 
 
 MOTIONS = Path("data/processed/motions/motions.npz")  # dvc.yaml's path, under the root
@@ -77,6 +78,11 @@ def _train_imitator(section: dict, root: Path, checkpoints: Path, model_dir: Pat
     return train_imitator(cfg, paths)
 
 
+def _imitator_panel(ax, x, rows, xlabel) -> None:
+    from pdc.tools.imitator_curve import panel
+    panel(ax, x, rows, xlabel)
+
+
 def _imitator_curve(root: Path, checkpoints: Path) -> list[dict]:
     from pdc.tools.imitator_curve import evaluate_checkpoints
     return evaluate_checkpoints(checkpoints, root / MOTIONS)
@@ -86,7 +92,7 @@ RUNS = {"train_imitator": LongRun(
     "phc_x", _train_imitator, _imitator_curve,
     ("success_rate", "mpjpe_mm", "g_mpjpe_mm", "acc_mm_per_frame2", "vel_mm_per_frame",
      "clips"),
-    {"success_rate": (">=", 0.95), "mpjpe_mm": ("<=", 40.0)})}
+    {"success_rate": (">=", 0.95), "mpjpe_mm": ("<=", 40.0)}, _imitator_panel)}
 
 
 def meets(row: dict, target: dict[str, tuple[str, float]]) -> bool:
@@ -112,22 +118,11 @@ def training_seconds(history: Path) -> dict[int, float]:
     return out
 
 
-def plot_run(rows: list[dict], out: Path, title: str) -> None:
-    """Success (%) and E_mpjpe (mm) against samples (left) and wall-clock minutes (right)."""
+def plot_run(spec: LongRun, rows: list[dict], out: Path, title: str) -> None:
+    """The stage's figures against samples (left) and training wall-clock minutes (right)."""
     fig, axes = plt.subplots(1, 2, figsize=(11, 3.8))
-    for ax, key, label in ((axes[0], "samples", "samples"),
-                           (axes[1], "minutes", "training wall-clock (min)")):
-        x = [r[key] for r in rows]
-        ax.plot(x, [100 * r["success_rate"] for r in rows], "o-", color="tab:green")
-        ax.set_xlabel(label)
-        ax.set_ylabel("success rate (%)", color="tab:green")
-        ax.set_ylim(-2, 102)
-        ax2 = ax.twinx()
-        ax2.plot(x, [r["mpjpe_mm"] for r in rows], "s-", color="tab:blue", label="E_mpjpe")
-        ax2.plot(x, [r["g_mpjpe_mm"] for r in rows], "^--", color="tab:purple",
-                 label="E_g-mpjpe")
-        ax2.set_ylabel("error (mm)")
-        ax2.legend(loc="upper right")
+    spec.panel(axes[0], [r["samples"] for r in rows], rows, "samples")
+    spec.panel(axes[1], [r["minutes"] for r in rows], rows, "training wall-clock (min)")
     fig.suptitle(title)
     fig.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -169,7 +164,7 @@ def run(stage: str, params: Path, overrides: Path, results_dir: Path = Path("doc
         "revision": git_revision(root), "training_revision": first_revision(checkpoints),
         "overrides": extra.get(stage, {}), "curve": rows}
     write_json(results_dir / f"{spec.name}_cpu.json", result)
-    plot_run(rows, img_dir / f"{spec.name}_cpu_run.png",
+    plot_run(spec, rows, img_dir / f"{spec.name}_cpu_run.png",
              f"{stage} on the mini data, {result['samples']:,} samples, "
              f"{hours:.2f} h on {result['cores']} CPU cores")
     return result

@@ -45,19 +45,24 @@ def evaluate_checkpoints(checkpoints: Path, motions: Path) -> list[dict]:
     return rows
 
 
-def plot(rows: list[dict], out: Path, title: str) -> None:
-    samples = [r["samples"] for r in rows]
-    fig, ax = plt.subplots(figsize=(7, 3.6))
-    ax.plot(samples, [100 * r["success_rate"] for r in rows], "o-", color="tab:green")
-    ax.set_xlabel("samples")
+def panel(ax, x: list, rows: list[dict], xlabel: str) -> None:
+    """Success (%, left axis) and E_mpjpe, E_g-mpjpe (mm, right axis) of ``rows`` against
+    ``x`` on one matplotlib axis."""
+    ax.plot(x, [100 * r["success_rate"] for r in rows], "o-", color="tab:green")
+    ax.set_xlabel(xlabel)
     ax.set_ylabel("success rate (%)", color="tab:green")
     ax.set_ylim(-2, 102)
     ax2 = ax.twinx()
-    ax2.plot(samples, [r["mpjpe_mm"] for r in rows], "s-", color="tab:blue", label="E_mpjpe")
-    ax2.plot(samples, [r["g_mpjpe_mm"] for r in rows], "^--", color="tab:purple",
+    ax2.plot(x, [r["mpjpe_mm"] for r in rows], "s-", color="tab:blue", label="E_mpjpe")
+    ax2.plot(x, [r["g_mpjpe_mm"] for r in rows], "^--", color="tab:purple",
              label="E_g-mpjpe")
     ax2.set_ylabel("error (mm)")
     ax2.legend(loc="upper right")
+
+
+def plot(rows: list[dict], out: Path, title: str) -> None:
+    fig, ax = plt.subplots(figsize=(7, 3.6))
+    panel(ax, [r["samples"] for r in rows], rows, "samples")
     ax.set_title(title)
     fig.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)
