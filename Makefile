@@ -11,7 +11,7 @@ run: install
 	PATH="$(CURDIR)/$(BIN):$$PATH" MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/dvc repro
 
 test: install
-	MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/python -m pytest -q -rsx
+	MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/python -m pytest -q -rsx -n 2 --dist loadfile
 
 # The MuJoCo Warp backend's tests (optional extra; the first run compiles Warp's kernels, ~2 min)
 test-warp: install

@@ -66,3 +66,15 @@ def kill_after_checkpoint(proc, folder: Path, iteration: int = 3, timeout: float
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     return max(int(p.stem.split("_")[1]) for p in folder.glob("ckpt_*.pt"))
+
+
+# The files that take longest run first, so the two xdist workers (``make test``: ``-n 2 --dist
+# loadfile``) finish together instead of one of them running a long file alone at the end.
+LONG_FILES = ("test_train_imitator.py", "test_kitchen_task.py", "test_distributed.py",
+              "test_kitchens.py", "test_train_tabletop.py", "test_distill_prior.py",
+              "test_tabletop.py", "test_evaluate.py")
+
+
+def pytest_collection_modifyitems(config, items):
+    rank = {name: i for i, name in enumerate(LONG_FILES)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(LONG_FILES)))  # stable
