@@ -184,7 +184,7 @@ class PPO:
         n = 0
         max_norm = cfg.max_grad_norm if cfg.max_grad_norm > 0 else float("inf")
         for _ in range(cfg.epochs):
-            epoch_kl, epoch_n = 0.0, 0
+            kl_before, n_before = sums["approx_kl"], n
             for mb in self._minibatches():
                 log_probs, values = self._evaluate(mb)
                 surr = surrogate_loss(log_probs, mb["log_probs"], mb["advantages"], cfg.clip)
@@ -200,7 +200,6 @@ class PPO:
                     log_ratio = log_probs - mb["log_probs"]
                     kl = float(((log_ratio.exp() - 1) - log_ratio).mean())
                     sums["approx_kl"] += kl
-                    epoch_kl, epoch_n = epoch_kl + kl, epoch_n + 1
                     sums["clip_fraction"] += float(((log_ratio.exp() - 1).abs() > cfg.clip)
                                                    .float().mean())
                 sums["surrogate"] += float(surr.detach())
@@ -208,8 +207,9 @@ class PPO:
                 sums["grad_norm"] += float(grad_norm)
                 sums["grad_clipped"] += float(grad_norm > max_norm)
                 n += 1
-            if cfg.desired_kl > 0 and epoch_n:  # one lr on every rank: the ranks' mean KL
-                self._adapt_lr(distributed.mean_scalar(epoch_kl / epoch_n))
+            if cfg.desired_kl > 0 and n > n_before:  # the epoch's mean KL over every rank:
+                epoch_kl = (sums["approx_kl"] - kl_before) / (n - n_before)  # one lr on all
+                self._adapt_lr(distributed.mean_scalar(epoch_kl))
         self.model.update_normalizer(st["obs"], st.data.get("critic_obs"))
         st.clear()
         for k in ("returns", "advantages"):

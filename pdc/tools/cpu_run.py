@@ -42,6 +42,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 
 from pdc.config import from_dict, load_params  # noqa: E402
 from pdc.io import write_json  # noqa: E402
+from pdc.tools.imitator_curve import evaluate_checkpoints, panel  # noqa: E402
+from pdc.train.imitator import ImitatorPaths, TrainImitatorConfig, train_imitator  # noqa: E402
 from pdc.train.provenance import git_revision  # noqa: E402
 
 
@@ -70,7 +72,6 @@ MOTIONS = Path("data/processed/motions/motions.npz")  # dvc.yaml's path, under t
 
 
 def _train_imitator(section: dict, root: Path, checkpoints: Path, model_dir: Path) -> dict:
-    from pdc.train.imitator import ImitatorPaths, TrainImitatorConfig, train_imitator
     cfg = from_dict(TrainImitatorConfig, section, "train_imitator")
     paths = ImitatorPaths(motions=root / MOTIONS,
                           checkpoints=checkpoints, model_dir=model_dir,
@@ -78,13 +79,7 @@ def _train_imitator(section: dict, root: Path, checkpoints: Path, model_dir: Pat
     return train_imitator(cfg, paths)
 
 
-def _imitator_panel(ax, x, rows, xlabel) -> None:
-    from pdc.tools.imitator_curve import panel
-    panel(ax, x, rows, xlabel)
-
-
 def _imitator_curve(root: Path, checkpoints: Path) -> list[dict]:
-    from pdc.tools.imitator_curve import evaluate_checkpoints
     return evaluate_checkpoints(checkpoints, root / MOTIONS)
 
 
@@ -92,7 +87,7 @@ RUNS = {"train_imitator": LongRun(
     "phc_x", _train_imitator, _imitator_curve,
     ("success_rate", "mpjpe_mm", "g_mpjpe_mm", "acc_mm_per_frame2", "vel_mm_per_frame",
      "clips"),
-    {"success_rate": (">=", 0.95), "mpjpe_mm": ("<=", 40.0)}, _imitator_panel)}
+    {"success_rate": (">=", 0.95), "mpjpe_mm": ("<=", 40.0)}, panel)}
 
 
 def meets(row: dict, target: dict[str, tuple[str, float]]) -> bool:
