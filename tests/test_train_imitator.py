@@ -134,7 +134,7 @@ def test_cpu_run_trains_in_its_own_folders_and_writes_result_and_curve(mini_libr
     assert (root / "checkpoints/phc_x_cpu/ckpt_000004.pt").exists()
     assert (root / "models/phc_x_cpu/policy.pt").exists()
     assert [c["samples"] for c in r["curve"]] == [2 * 16 * 8, 4 * 16 * 8]
-    assert r["samples"] == 4 * 16 * 8 and r["hours"] > 0 and r["cores"] >= 1
+    assert r["samples"] == 4 * 16 * 8 and r["hours"] > 0 and r["seconds"] > 0 and r["cores"] >= 1
     assert r["command"] == "python -m pdc.tools.cpu_run train_imitator"
     assert r["overrides"]["runner"]["iterations"] == 4 and r["revision"]
     assert r["target"] == {"success_rate": ">= 0.95", "mpjpe_mm": "<= 40"}

@@ -151,7 +151,8 @@ def run(stage: str, params: Path, overrides: Path, results_dir: Path = Path("doc
         "untrained": {k: metrics["untrained"][k] for k in spec.headline
                       if k in metrics.get("untrained", {})},
         "samples": metrics["samples"], "iterations": metrics["iterations"],
-        "hours": round(hours, 3), "cores": os.cpu_count(),
+        "hours": float(f"{hours:.3g}"), "seconds": round(hours * 3600.0, 1),
+        "cores": os.cpu_count(),
         "target": {k: f"{op} {v:g}" for k, (op, v) in spec.target.items()},
         "target_reached_at": next(({k: r[k] for k in ("iteration", "samples", "minutes")}
                                    for r in rows if meets(r, spec.target)), None),
