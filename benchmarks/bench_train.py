@@ -7,18 +7,23 @@ the physics-only bound for the same envs, in one run.
 The env, networks and PPO settings are the mini ``train_imitator`` params (``--envs`` replaces
 num_envs). Two measurements in this process:
 
-- **physics only**: the same envs stepped ``iterations x horizon`` times with PD targets
-  following each env's reference clip (``sim.set_targets`` + ``sim.step``, precomputed
-  targets, nothing else; a held pose would cost less than the moving, contact-making bodies
-  of training): the bound training cannot beat on this machine;
+- **physics only**: a second copy of the envs stepped ``iterations x horizon`` times with PD
+  targets following each env's reference clip (``sim.set_targets`` + ``sim.step``,
+  precomputed targets, nothing else; a held pose would cost less than the moving,
+  contact-making bodies of training): the bound training cannot beat on this machine. It runs
+  in blocks of one horizon, each just before a timed training iteration, so the two see the
+  same machine (on a shared one the speed drifts by tens of percent within minutes);
 - **training**: ``warmup`` untimed, then ``iterations`` timed PPO iterations (the runner's
   ``collect`` and ``PPO.update``), with the time split into physics (``sim.step``),
   observations (``env._observe``), the policy (``PPO.act``: the actor and critic forward
   passes and sampling), the update, and the rest (rewards, resets, bookkeeping).
 
 The last line is JSON: ``train_samples_per_s``, ``physics_samples_per_s``, ``ratio`` (training
-over physics only: the share of the physics bound training reaches; target >= 0.6) and
-``share`` (fractions of the training time). The 1-minute load average is printed beside them:
+over physics only: the share of the physics bound training reaches; target >= 0.6),
+``share`` (fractions of the training time) and ``ratio_ceiling_update`` (the ratio were
+collection free beyond the physics bound: physics over physics plus the update, the ceiling
+the PPO update's arithmetic leaves; epochs x minibatches Adam steps of two 256-256 MLPs on a
+2,116-number observation). The 1-minute load average is printed beside them:
 another job on the machine moves every figure.
 """
 
@@ -70,7 +75,7 @@ def main() -> None:
     import numpy as np
     import torch
 
-    from pdc.config import from_dict, load_section
+    from pdc.config import load_section
     from pdc.data.motionlib import MotionLibrary
     from pdc.rl.runner import Runner, intra_op_threads
     from pdc.train.imitator import TrainImitatorConfig, make_env, make_policy
@@ -79,32 +84,38 @@ def main() -> None:
     torch.set_num_threads(max(base.torch_threads, 1))
     cfg = dataclasses.replace(
         base, num_envs=args.envs or base.num_envs, num_threads=args.threads,
-        runner=from_dict(type(base.runner), {"iterations": 1 << 30, "save_every": 1 << 30,
-                                             "progress": False}))
-    env = make_env(cfg, MotionLibrary.load(args.motions))
+        runner=dataclasses.replace(base.runner, iterations=1 << 30, save_every=1 << 30,
+                                   progress=False))  # the params' update_threads kept
+    library = MotionLibrary.load(args.motions)
+    env = make_env(cfg, library)
     policy = make_policy(cfg, env.obs_dim, env.act_dim)
     horizon, n = cfg.ppo.horizon, cfg.num_envs
     steps = args.iterations * horizon
     load_start = os.getloadavg()[0]
 
-    # physics only: the same envs from the same kind of starts, PD targets following each
-    # env's reference clip frame by frame (so the bodies move and touch the floor as in
-    # training; a held pose costs less), nothing but the simulator
-    env.reset()
-    refs = [np.clip(env.reference_action() * env.action_scale, env.ctrl_lo, env.ctrl_hi)]
+    # physics only: a second copy of the envs from the same kind of starts, PD targets
+    # following each env's reference clip frame by frame (so the bodies move and touch the
+    # floor as in training; a held pose costs less), nothing but the simulator. Its blocks of
+    # one horizon alternate with the training iterations, so both see the same machine (a
+    # shared machine's speed drifts by tens of percent from minute to minute)
+    bound = make_env(cfg, library)
+    bound.reset()
+    refs = [np.clip(bound.reference_action() * bound.action_scale, bound.ctrl_lo,
+                    bound.ctrl_hi)]
     for _ in range(steps + horizon - 1):
-        env.t += 1  # the reference only: clamped at each clip's last frame, no resets
-        refs.append(np.clip(env.reference_action() * env.action_scale, env.ctrl_lo,
-                            env.ctrl_hi))
-    env.t[:] = 0
-    for targets in refs[:horizon]:  # warm up
-        env.sim.set_targets(targets)
-        env.sim.step()
-    t0 = time.perf_counter()
-    for targets in refs[horizon:]:
-        env.sim.set_targets(targets)
-        env.sim.step()
-    physics_s = time.perf_counter() - t0
+        bound.t += 1  # the reference only: clamped at each clip's last frame, no resets
+        refs.append(np.clip(bound.reference_action() * bound.action_scale, bound.ctrl_lo,
+                            bound.ctrl_hi))
+
+    def physics_block(block: list) -> float:
+        t0 = time.perf_counter()
+        for targets in block:
+            bound.sim.set_targets(targets)
+            bound.sim.step()
+        return time.perf_counter() - t0
+
+    physics_block(refs[:horizon])  # warm up
+    physics_s = 0.0
 
     timer = Timer()
     with tempfile.TemporaryDirectory() as tmp:
@@ -122,11 +133,14 @@ def main() -> None:
         env.sim.step = timer.wrap("physics", env.sim.step)
         env._observe = timer.wrap("observations", env._observe)
         runner.ppo.act = timer.wrap("policy", runner.ppo.act)
-        t0 = time.perf_counter()
-        for _ in range(args.iterations):
+        train_s = 0.0
+        for i in range(args.iterations):
+            physics_s += physics_block(refs[(i + 1) * horizon:(i + 2) * horizon])
+            t0 = time.perf_counter()
             runner.collect()
             timer.wrap("update", update)()
-        train_s = time.perf_counter() - t0
+            train_s += time.perf_counter() - t0
+    bound.sim.close()
     env.sim.close()
 
     samples = steps * n
@@ -134,11 +148,14 @@ def main() -> None:
     parts["rest"] = train_s - sum(parts.values())
     result = {
         "benchmark": "train", "task": "imitation (train_imitator mini params)", "envs": n,
-        "sim_threads": env.sim.num_threads, "update_threads": threads, "horizon": horizon, "iterations": args.iterations,
+        "sim_threads": env.sim.num_threads, "update_threads": threads, "horizon": horizon,
+        "iterations": args.iterations,
         "samples": samples, "cpus": os.cpu_count(),
         "train_samples_per_s": round(samples / train_s, 1),
         "physics_samples_per_s": round(samples / physics_s, 1),
         "ratio": round(physics_s / train_s, 3),
+        # the ratio if collecting cost no more than the physics bound: the update alone caps it
+        "ratio_ceiling_update": round(physics_s / (physics_s + parts["update"]), 3),
         "share": {k: round(v / train_s, 3) for k, v in parts.items()},
         "seconds_per_iteration": {k: round(v / args.iterations, 4) for k, v in parts.items()},
         "load_avg_start": round(load_start, 2), "load_avg_end": round(os.getloadavg()[0], 2)}

@@ -89,6 +89,30 @@ def test_observations_invariant_to_heading_and_position():
     assert np.all(fwd[:, 0] > 0)
 
 
+def test_observations_match_their_quaternion_definitions():
+    """The heading-frame observations are computed with a yaw rotation's cos and sin (two
+    multiply-adds per vector); they equal the definitions written with quaternions
+    (``to_heading``, ``quat_in_heading``, ``rot6d`` of ref * sim^-1 conjugated into the
+    heading frame), unit or not quite unit quaternions alike (library frames are float32)."""
+    from pdc.envs.observations import (imitation_goal_by_quaternions,
+                                       proprioception_by_quaternions)
+    rng = np.random.default_rng(3)
+    n, b = 4, 52
+    pos, vel, ang = (rng.normal(size=(n, b, 3)) for _ in range(3))
+    quat = rot.quat_normalize(rng.normal(size=(n, b, 4)))
+    r_pos, r_vel, r_ang = (rng.normal(size=(n, b, 3)) for _ in range(3))
+    r_quat = rot.quat_normalize(rng.normal(size=(n, b, 4))).astype(np.float32).astype(float)
+    force = rng.normal(size=(n, 30, 3))
+    np.testing.assert_allclose(proprioception(pos, quat, vel, ang, force),
+                               proprioception_by_quaternions(pos, quat, vel, ang, force),
+                               atol=1e-12)
+    args = (pos, quat, vel, ang, r_pos, r_quat, r_vel, r_ang)
+    np.testing.assert_allclose(imitation_goal(*args), imitation_goal_by_quaternions(*args),
+                               atol=1e-12)
+    # the reference frames' float32 rounding leaves them off unit length: both normalise
+    assert np.abs(np.linalg.norm(r_quat, axis=-1) - 1).max() > 1e-9
+
+
 def test_clip_errors_hand_computed():
     ref = np.zeros((3, 2, 3))
     sim = ref.copy()
@@ -194,6 +218,49 @@ def test_residual_actions_target_the_next_reference_pose(mini_library):
     np.testing.assert_allclose(e.actions_to_targets(a),
                                absolute.actions_to_targets(a + e.reference_action()), atol=1e-12)
     sim.close()
+
+
+def test_velocity_feedforward_damps_toward_the_reference_velocity(mini_library):
+    """With ``velocity_feedforward`` the residual base leads the next reference pose by
+    (kd / kp) x its joint velocity, so the PD torque of a zero residual is kp (q_ref - q) +
+    kd (qd_ref - qd); on a walking clip from random frames the zero residual then stays
+    within the termination distance longer (measured on the mini walk: 10 -> 17 steps)."""
+    import dataclasses
+    lib = MotionLibrary.load(mini_library)
+    walk = [i for i, n in enumerate(lib.clip_names) if "walk_straight" in str(n)]
+    assert walk, "the mini data has a walk_straight clip"
+    n = 16
+    sim = CpuSimulator(build_model(), n, num_threads=1)
+    try:
+        base = ImitationConfig(num_envs=n, residual_actions=True, action_scale=0.2)
+        lengths = {}
+        for ff in (False, True):
+            e = ImitationEnv(dataclasses.replace(base, velocity_feedforward=ff), lib, sim,
+                             np.random.default_rng(0))
+            clips = np.full(n, walk[0])
+            frames = np.linspace(0, lib.clip_length[walk[0]] - 40, n).astype(np.int64)
+            e.reset_to(np.arange(n), clips, frames)
+            f = e.start + 1
+            lead = e.kd / e.kp * lib.frames["dof_vel"][f] if ff else 0.0
+            np.testing.assert_allclose(e.reference_action() * e.action_scale,
+                                       lib.frames["dof_pos"][f] + lead, atol=1e-6)
+            if ff:
+                torque = e.kp * (e.actions_to_targets(np.zeros((n, e.act_dim)))
+                                 - lib.frames["dof_pos"][f])
+                inside = (e.actions_to_targets(np.zeros((n, e.act_dim))) > e.ctrl_lo) & (
+                    e.actions_to_targets(np.zeros((n, e.act_dim))) < e.ctrl_hi)
+                np.testing.assert_allclose(torque[inside],
+                                           (e.kd * lib.frames["dof_vel"][f])[inside], atol=1e-3)
+            e.auto_reset = False
+            alive, length = np.ones(n, bool), np.zeros(n)
+            for _ in range(30):
+                e.step(np.zeros((n, e.act_dim)))
+                alive &= ~e.far_from_reference(e.sim.state().body_pos, e.reference_body_pos())
+                length += alive
+            lengths[ff] = length.mean()
+        assert lengths[True] > 1.3 * lengths[False], lengths
+    finally:
+        sim.close()
 
 
 def test_reset_pose_noise_moves_the_start_off_the_reference(mini_library):

@@ -181,3 +181,26 @@ def test_authority_grows_with_the_latent_scale_and_is_reported_in_radians(mini_l
     assert figures[0.2]["s1"]["action_change"] == figures[1.0]["s1"]["action_change"]
     assert figures[0.2]["s1"]["target_change_rad"] == pytest.approx(
         0.2 * figures[1.0]["s1"]["target_change_rad"], rel=1e-3)
+
+
+def test_rollout_authority_spreads_the_wrists_with_the_latent_scale(mini_library):
+    """pdc.eval.authority.rollout_authority: copies of the humanoid from one standing start,
+    acting through the decoder with z_task ~ N(0, s^2) for the exploration steps: at s = 0 every
+    copy does the same (no spread, no gain), and the wrists' spread and the decoder's gain per
+    unit of z are positive and rise from s = 0.36 to s = 3; the upright share is a share."""
+    from pdc.data.motionlib import MotionLibrary
+    from pdc.eval.authority import rollout_authority
+    out = rollout_authority(LatentActions(_model(), action_scale=0.2),
+                            MotionLibrary.load(mini_library), sigmas=(0.0, 0.36, 3.0),
+                            rollouts=4, starts=1, explore_steps=10, total_steps=20)
+    assert out["rollouts"] == 4 and out["starts"] == 1
+    still = out["s0"]
+    assert still["wrist_spread_m"] == {"L": 0.0, "R": 0.0} and still["action_change_per_z"] == 0
+    low, high = out["s0.36"], out["s3"]
+    for side in ("L", "R"):
+        assert 0 < low["wrist_spread_m"][side] < high["wrist_spread_m"][side]
+    assert low["action_change_per_z"] > 0 and high["action_change_per_z"] > 0
+    assert all(0.0 <= out[k]["upright_frac"] <= 1.0 for k in ("s0", "s0.36", "s3"))
+    with pytest.raises(ValueError, match="explore_steps"):
+        rollout_authority(LatentActions(_model()), MotionLibrary.load(mini_library),
+                          explore_steps=40, total_steps=20)

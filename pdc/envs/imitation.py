@@ -50,6 +50,10 @@ class ImitationConfig:
     termination_bodies: tuple[str, ...] = sk.TERMINATION_BODIES
     action_scale: float = 1.0  # times half of each joint's range
     residual_actions: bool = False  # PD targets relative to the next reference pose (not PHC's)
+    # residual actions only: the base target also leads by (kd / kp) x the next frame's joint
+    # velocity, so the PD law damps toward the reference velocity, kp (q_ref - q) + kd (qd_ref -
+    # qd), not toward rest (docs/imitation.md; not PHC's, whose PD damps toward zero)
+    velocity_feedforward: bool = False
     reset_pose_noise: float = 0.0  # rad: std of Gaussian noise on the joint angles at a reset
     power_grace_steps: int = 3  # no power penalty in an episode's first steps (PHC)
     # hard-negative clip sampling (PHC samples the clips it fails on more often): the share of
@@ -80,6 +84,7 @@ class ImitationEnv:
         self.ctrl_lo, self.ctrl_hi = lo, hi
         self.action_scale = cfg.action_scale * 0.5 * (hi - lo)
         self.kp, self.kd = sim.pd_gains
+        self.velocity_lead = self.kd / np.maximum(self.kp, 1e-9)  # s, per actuator
         self.clip = np.zeros(self.num_envs, dtype=np.int64)
         self.start = np.zeros(self.num_envs, dtype=np.int64)  # global frame at episode start
         self.t = np.zeros(self.num_envs, dtype=np.int64)
@@ -205,9 +210,14 @@ class ImitationEnv:
 
     def reference_action(self) -> np.ndarray:
         """[N, act_dim] the absolute action whose PD targets are the next reference frame's
-        joint angles (unclipped): a residual action ``a`` is the absolute action
+        joint angles (unclipped), led by (kd / kp) x its joint velocities with
+        ``velocity_feedforward``: a residual action ``a`` is the absolute action
         ``a + reference_action()``."""
-        return self._ref["dof_pos"][self._frame(1)] / np.maximum(self.action_scale, 1e-6)
+        frames = self._frame(1)
+        base = self._ref["dof_pos"][frames]
+        if self.cfg.velocity_feedforward:
+            base = base + self.velocity_lead * self._ref["dof_vel"][frames]
+        return base / np.maximum(self.action_scale, 1e-6)
 
     def actions_to_targets(self, actions: np.ndarray) -> np.ndarray:
         """PD targets [N, nu] of the policy's actions [N, act_dim] (residual or absolute, as

@@ -40,19 +40,48 @@ def quat_in_heading(q_inv: np.ndarray, q_w: np.ndarray) -> np.ndarray:
     return rot.quat_mul(np.broadcast_to(q_inv[:, None], q_w.shape), q_w)
 
 
+def _heading_cos_sin(root_quat_w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """cos and sin [N, 1] of each root's heading angle (the one ``heading_inverse`` undoes)."""
+    w, x, y, z = np.moveaxis(root_quat_w, -1, 0)
+    heading = np.arctan2(2.0 * (x * y + w * z), 1.0 - 2.0 * (y * y + z * z))
+    return np.cos(heading)[:, None], np.sin(heading)[:, None]
+
+
+def _yaw(c: np.ndarray, s: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """World vectors v [N, B, 3] into the heading frames of cos, sin [N, 1]: a rotation about
+    z, so two multiply-adds per vector where ``to_heading``'s quaternion rotation takes two
+    cross products (the same result to rounding)."""
+    x, y = v[..., 0], v[..., 1]
+    return np.stack([c * x + s * y, c * y - s * x, v[..., 2]], axis=-1)
+
+
+def _columns01(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The first two columns [..., 3] of the rotation matrices of quaternions q [..., 4]
+    (normalised first, as ``rot.quat_to_matrix``)."""
+    w, x, y, z = np.moveaxis(rot.quat_normalize(q), -1, 0)
+    col0 = np.stack([1 - 2 * (y * y + z * z), 2 * (x * y + w * z), 2 * (x * z - w * y)], -1)
+    col1 = np.stack([2 * (x * y - w * z), 1 - 2 * (x * x + z * z), 2 * (y * z + w * x)], -1)
+    return col0, col1
+
+
+def _rot6d_h(c: np.ndarray, s: np.ndarray, q_w: np.ndarray) -> np.ndarray:
+    """rot6d(quat_in_heading(q_inv, q_w)) [N, B, 6]: the heading rotation applied to the
+    first two columns of each world orientation."""
+    col0, col1 = _columns01(q_w)
+    return np.concatenate([_yaw(c, s, col0), _yaw(c, s, col1)], axis=-1)
+
+
 def proprioception(body_pos_w, body_quat_w, body_vel_w, body_angvel_w, contact_force
                    ) -> np.ndarray:
     """[N, D] proprioception: root height (1), body positions relative to the root (3 (B-1)),
     6-D body rotations (6 B), linear (3 B) and angular (3 B) velocities, all in the heading
     frame, and hand contact forces (contact_force [N, C, 3], flattened)."""
     n = body_pos_w.shape[0]
-    q_inv = heading_inverse(body_quat_w[:, 0])
-    rel = to_heading(q_inv, body_pos_w[:, 1:] - body_pos_w[:, :1])
-    parts = [body_pos_w[:, 0, 2:3], rel.reshape(n, -1),
-             rot6d(quat_in_heading(q_inv, body_quat_w)).reshape(n, -1),
-             to_heading(q_inv, body_vel_w).reshape(n, -1),
-             to_heading(q_inv, body_angvel_w).reshape(n, -1), contact_force.reshape(n, -1)]
-    return np.concatenate(parts, axis=-1)
+    c, s = _heading_cos_sin(body_quat_w[:, 0])
+    parts = [body_pos_w[:, 0, 2:3], _yaw(c, s, body_pos_w[:, 1:] - body_pos_w[:, :1]),
+             _rot6d_h(c, s, body_quat_w), _yaw(c, s, body_vel_w), _yaw(c, s, body_angvel_w),
+             contact_force]
+    return np.concatenate([p.reshape(n, -1) for p in parts], axis=-1)
 
 
 def imitation_goal(body_pos_w, body_quat_w, body_vel_w, body_angvel_w, ref_pos_w, ref_quat_w,
@@ -60,6 +89,37 @@ def imitation_goal(body_pos_w, body_quat_w, body_vel_w, body_angvel_w, ref_pos_w
     """[N, D] goal for the next reference frame (PHC's): differences in body position,
     rotation (6-D of ref * sim^-1), velocity and angular velocity, the reference positions
     relative to the root and the reference rotations, all in the heading frame."""
+    n = body_pos_w.shape[0]
+    c, s = _heading_cos_sin(body_quat_w[:, 0])
+    # d = ref * sim^-1 (world frame); in the heading frame Rz(-h) D Rz(h), whose first two
+    # columns are Rz(-h) applied to (D Rz(h))[:, j]: c D0 + s D1 and c D1 - s D0
+    d0, d1 = _columns01(rot.quat_mul(ref_quat_w, rot.quat_conj(body_quat_w)))
+    c3, s3 = c[..., None], s[..., None]  # [N, 1, 1] against the columns [N, B, 3]
+    col0, col1 = c3 * d0 + s3 * d1, c3 * d1 - s3 * d0
+    parts = [_yaw(c, s, ref_pos_w - body_pos_w),
+             np.concatenate([_yaw(c, s, col0), _yaw(c, s, col1)], axis=-1),
+             _yaw(c, s, ref_vel_w - body_vel_w), _yaw(c, s, ref_angvel_w - body_angvel_w),
+             _yaw(c, s, ref_pos_w - body_pos_w[:, :1]), _rot6d_h(c, s, ref_quat_w)]
+    return np.concatenate([p.reshape(n, -1) for p in parts], axis=-1)
+
+
+# -- the definitions, with quaternions: what the functions above compute faster (kept for the
+# tests and benchmarks/bench_observations.py) ---------------------------------------------------
+
+def proprioception_by_quaternions(body_pos_w, body_quat_w, body_vel_w, body_angvel_w,
+                                  contact_force) -> np.ndarray:
+    """``proprioception`` written with quaternion rotations (its definition; slower)."""
+    n = body_pos_w.shape[0]
+    q_inv = heading_inverse(body_quat_w[:, 0])
+    parts = [body_pos_w[:, 0, 2:3], to_heading(q_inv, body_pos_w[:, 1:] - body_pos_w[:, :1]),
+             rot6d(quat_in_heading(q_inv, body_quat_w)), to_heading(q_inv, body_vel_w),
+             to_heading(q_inv, body_angvel_w), contact_force]
+    return np.concatenate([p.reshape(n, -1) for p in parts], axis=-1)
+
+
+def imitation_goal_by_quaternions(body_pos_w, body_quat_w, body_vel_w, body_angvel_w,
+                                  ref_pos_w, ref_quat_w, ref_vel_w, ref_angvel_w) -> np.ndarray:
+    """``imitation_goal`` written with quaternion rotations (its definition; slower)."""
     n = body_pos_w.shape[0]
     q_inv = heading_inverse(body_quat_w[:, 0])
     d_rot = rot.quat_mul(ref_quat_w, rot.quat_conj(body_quat_w))  # world-frame difference

@@ -7,7 +7,17 @@ in action units and in radians of PD target (action units x ``action_scale`` x h
 joint's range: priors of different action scales compare only in radians), and the mean norm
 of the Jacobian d action / d z per action number.
 
+In closed loop (``rollout_authority``): from each standing start, ``rollouts`` copies of the
+humanoid act through the decoder for ``explore_steps`` (1 s) with fresh z_task ~ N(0, s^2)
+every step, then on the prior's mean (z_task = 0) to ``total_steps`` (5 s). Reported per s:
+the spread of each wrist's position at the end of the exploration (the RMS distance of the
+rollouts from their mean position, per start, averaged over starts: how far a task policy
+exploring at s moves a hand), the share of rollouts whose head never dropped below
+``fall_head_height`` in the 5 s, and the mean |action change| per unit of z (the decoder's
+gain, action units).
+
     python -m pdc.eval.authority --prior models/pulse_x [--motions F --envs 16 --seed 0]
+        [--rollouts 8 --starts 2 --sigmas 0.36 1]
 """
 
 from __future__ import annotations
@@ -22,11 +32,13 @@ import torch
 from pdc.data.motionlib import MotionLibrary
 from pdc.envs.imitation import ImitationConfig, ImitationEnv
 from pdc.envs.latent import LatentActions, proprioception_of
-from pdc.eval.standing import standing_starts
+from pdc.eval.standing import HEAD, standing_starts
+from pdc.humanoid import skeleton as sk
 from pdc.humanoid.builder import build_model
 from pdc.sim.cpu import CpuSimulator
 
 SCALES = (0.36, 1.0, 3.0)  # the task policy's sigma, a unit, the prior's tails
+WRISTS = {"L": sk.BODY_NAMES.index("L_Wrist"), "R": sk.BODY_NAMES.index("R_Wrist")}
 
 
 def standing_proprio(lib: MotionLibrary, num_envs: int, min_head_height: float = 1.3
@@ -70,6 +82,55 @@ def action_authority(latent: LatentActions, proprio: torch.Tensor, half_range: n
     return out
 
 
+def rollout_authority(latent: LatentActions, lib: MotionLibrary, sigmas=(0.36, 1.0),
+                      rollouts: int = 8, starts: int = 2, explore_steps: int = 30,
+                      total_steps: int = 150, fall_head_height: float = 0.9,
+                      min_head_height: float = 1.3, seed: int = 0,
+                      num_threads: int = 1) -> dict:
+    """The closed-loop figures of the module docstring, for each latent scale in ``sigmas``:
+    {"s<sigma>": {"wrist_spread_m": {"L", "R"}, "upright_frac", "action_change_per_z"}}, with
+    ``starts`` standing starts x ``rollouts`` envs."""
+    if explore_steps > total_steps:
+        raise ValueError(f"explore_steps {explore_steps} > total_steps {total_steps}")
+    n = starts * rollouts
+    clips = standing_starts(lib, min_head_height)
+    group = np.repeat(np.arange(starts), rollouts)
+    sim = CpuSimulator(build_model(), n, num_threads=num_threads)
+    g = torch.Generator().manual_seed(seed)
+    out: dict = {"rollouts": rollouts, "starts": starts, "explore_s": explore_steps / 30.0,
+                 "total_s": total_steps / 30.0}
+    try:  # the prior's absolute actions, at its action scale
+        env = ImitationEnv(ImitationConfig(num_envs=n, action_scale=latent.action_scale), lib,
+                           sim, np.random.default_rng(seed))
+        for sigma in sigmas:
+            env.reset_to(np.arange(n), clips[group % len(clips)], np.zeros(n, dtype=np.int64))
+            up = np.ones(n, dtype=bool)
+            gains, wrists = [], {}
+            for t in range(total_steps):
+                proprio = proprioception_of(sim.state())
+                z = (sigma * torch.randn((n, latent.latent_dim), generator=g)
+                     if t < explore_steps else torch.zeros(n, latent.latent_dim))
+                actions = latent.actions(proprio, z)
+                if t < explore_steps and sigma > 0:
+                    base = latent.actions(proprio, torch.zeros_like(z))
+                    gains.append(float((actions - base).abs().mean()) / sigma)
+                sim.set_targets(env.actions_to_targets(actions.double().numpy()))
+                unstable = sim.step()
+                up &= ~unstable & (sim.state().body_pos[:, HEAD, 2] >= fall_head_height)
+                if t + 1 == explore_steps:
+                    pos = sim.state().body_pos
+                    wrists = {side: pos[:, b] for side, b in WRISTS.items()}
+            spread = {side: float(np.mean([
+                np.sqrt(((p[group == k] - p[group == k].mean(axis=0)) ** 2).sum(-1).mean())
+                for k in range(starts)])) for side, p in wrists.items()}
+            out[f"s{sigma:g}"] = {"wrist_spread_m": spread, "upright_frac": float(up.mean()),
+                                  "action_change_per_z": float(np.mean(gains)) if gains
+                                  else 0.0}
+    finally:
+        sim.close()
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -77,10 +138,17 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--motions", type=Path, default=Path("data/processed/motions/motions.npz"))
     p.add_argument("--envs", type=int, default=16)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--rollouts", type=int, default=8, help="closed loop: envs per start")
+    p.add_argument("--starts", type=int, default=2, help="closed loop: standing starts")
+    p.add_argument("--sigmas", type=float, nargs="+", default=[0.36, 1.0])
     args = p.parse_args(argv)
-    proprio, half_range = standing_proprio(MotionLibrary.load(args.motions), args.envs)
-    print(json.dumps(action_authority(LatentActions.load(args.prior), proprio, half_range,
-                                      seed=args.seed)))
+    lib = MotionLibrary.load(args.motions)
+    latent = LatentActions.load(args.prior)
+    proprio, half_range = standing_proprio(lib, args.envs)
+    out = action_authority(latent, proprio, half_range, seed=args.seed)
+    out["closed_loop"] = rollout_authority(latent, lib, args.sigmas, args.rollouts,
+                                           args.starts, seed=args.seed)
+    print(json.dumps(out))
     return 0
 
 
