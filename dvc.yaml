@@ -20,7 +20,7 @@ stages:
   retarget:
     cmd: >-
       python stages/retarget.py --amass ${data.amass} --hands ${data.grab}
-      --out data/processed/motions --no-progress
+      --out data/processed/motions --metrics metrics/retarget.json --no-progress
     deps:
       - stages/retarget.py
       - pdc/data/amass.py
@@ -31,6 +31,7 @@ stages:
       - pdc/data/retarget.py
       - pdc/data/motionlib.py
       - pdc/data/build_library.py
+      - pdc/eval/headline.py
       - pdc/io.py
       - pdc/humanoid
       - pdc/config.py
@@ -41,15 +42,17 @@ stages:
       - data
     outs:
       - data/processed/motions/motions.npz
+      - data/processed/motions/stats.json:   # every count, the dropped clips
+          cache: false
     metrics:
-      - data/processed/motions/stats.json:
+      - metrics/retarget.json:               # the headline (pdc.eval.headline)
           cache: false
 
   extract_pregrasps:
     cmd: >-
       python stages/extract_pregrasps.py --grab ${data.grab}
       --objects-out data/processed/objects --pregrasps-out data/processed/pregrasps
-      --cache data/cache/coacd
+      --cache data/cache/coacd --metrics metrics/extract_pregrasps.json
     deps:
       - stages/extract_pregrasps.py
       - pdc/assets
@@ -65,6 +68,7 @@ stages:
       - pdc/humanoid
       - pdc/config.py
       - pdc/io.py
+      - pdc/eval/headline.py
       - ${data.grab}
     params:
       - extract_pregrasps
@@ -72,10 +76,12 @@ stages:
     outs:
       - data/processed/objects
       - data/processed/pregrasps/pregrasps.npz
+      - data/processed/pregrasps/stats.json:   # every count, the dropped sequences
+          cache: false
       - data/cache/coacd:
           persist: true   # CoACD results by mesh hash; survives reruns
     metrics:
-      - data/processed/pregrasps/stats.json:
+      - metrics/extract_pregrasps.json:        # the headline (pdc.eval.headline)
           cache: false
 
   synth_kitchens:
@@ -86,19 +92,20 @@ stages:
       - stages/synth_kitchens.py
       - pdc/scenes
       - pdc/config.py
+      - pdc/eval/headline.py
     params:
       - synth_kitchens
     outs:
-      - data/processed/kitchens
+      - data/processed/kitchens   # its stats.json: every count, timings, retries, the config
     metrics:
-      - metrics/synth_kitchens.json:
+      - metrics/synth_kitchens.json:   # the headline (pdc.eval.headline)
           cache: false
 
   train_imitator:
     cmd: >-
       python stages/train_imitator.py --motions data/processed/motions/motions.npz
       --checkpoints checkpoints/phc_x --out models/phc_x --metrics metrics/phc_x.json
-      --plots metrics/phc_x_train.csv
+      --details metrics/phc_x_details.json --plots metrics/phc_x_train.csv
     deps:
       - stages/train_imitator.py
       - pdc/train/imitator.py
@@ -110,6 +117,7 @@ stages:
       - pdc/envs/observations.py
       - pdc/envs/terms.py
       - pdc/eval/imitation.py
+      - pdc/eval/headline.py
       - pdc/rl/__init__.py
       - pdc/rl/actor_critic.py
       - pdc/rl/checkpoint.py
@@ -140,8 +148,10 @@ stages:
       - checkpoints/phc_x:
           persist: true   # resume from here; delete it to train from scratch
       - models/phc_x
+      - metrics/phc_x_details.json:   # every figure of the evaluation
+          cache: false
     metrics:
-      - metrics/phc_x.json:
+      - metrics/phc_x.json:           # the headline (pdc.eval.headline)
           cache: false
     plots:
       - metrics/phc_x_train.csv:
@@ -153,7 +163,8 @@ stages:
     cmd: >-
       python stages/distill_prior.py --teacher models/phc_x
       --motions data/processed/motions/motions.npz --checkpoints checkpoints/pulse_x
-      --out models/pulse_x --metrics metrics/pulse_x.json --plots metrics/pulse_x_train.csv
+      --out models/pulse_x --metrics metrics/pulse_x.json --details metrics/pulse_x_details.json
+      --plots metrics/pulse_x_train.csv
     deps:
       - stages/distill_prior.py
       - pdc/train/prior.py
@@ -169,6 +180,8 @@ stages:
       - pdc/envs/terms.py
       - pdc/eval/imitation.py
       - pdc/eval/standing.py
+      - pdc/eval/authority.py
+      - pdc/eval/headline.py
       - pdc/rl/dagger.py
       - pdc/rl/runner.py
       - pdc/rl/health.py
@@ -199,8 +212,10 @@ stages:
       - checkpoints/pulse_x:
           persist: true   # resume from here; delete it to distill from scratch
       - models/pulse_x
+      - metrics/pulse_x_details.json:   # every figure of the evaluation
+          cache: false
     metrics:
-      - metrics/pulse_x.json:
+      - metrics/pulse_x.json:           # the headline (pdc.eval.headline)
           cache: false
     plots:
       - metrics/pulse_x_train.csv:
@@ -214,7 +229,8 @@ stages:
       --objects data/processed/objects --pregrasps data/processed/pregrasps/pregrasps.npz
       --motions data/processed/motions/motions.npz --prior models/pulse_x
       --checkpoints checkpoints/tabletop_state --out models/tabletop_state
-      --metrics metrics/tabletop_state.json --plots metrics/tabletop_state_train.csv
+      --metrics metrics/tabletop_state.json --details metrics/tabletop_state_details.json
+      --plots metrics/tabletop_state_train.csv
     deps:
       - stages/train_oracle.py
       - pdc/train/oracle.py
@@ -231,6 +247,7 @@ stages:
       - pdc/envs/observations.py
       - pdc/envs/terms.py
       - pdc/eval/tabletop.py
+      - pdc/eval/headline.py
       - pdc/vision
       - pdc/rl/__init__.py
       - pdc/rl/actor_critic.py
@@ -268,8 +285,10 @@ stages:
       - checkpoints/tabletop_state:
           persist: true   # resume from here; delete it to train from scratch
       - models/tabletop_state
+      - metrics/tabletop_state_details.json:   # every figure of the evaluation
+          cache: false
     metrics:
-      - metrics/tabletop_state.json:
+      - metrics/tabletop_state.json:           # the headline (pdc.eval.headline)
           cache: false
     plots:
       - metrics/tabletop_state_train.csv:
@@ -284,6 +303,7 @@ stages:
       --checkpoints checkpoints/tabletop_${train_tabletop.model.modality}
       --out models/tabletop_${train_tabletop.model.modality}
       --metrics metrics/tabletop_${train_tabletop.model.modality}.json
+      --details metrics/tabletop_${train_tabletop.model.modality}_details.json
       --plots metrics/tabletop_${train_tabletop.model.modality}_train.csv
     deps:
       - stages/train_tabletop.py
@@ -303,6 +323,7 @@ stages:
       - pdc/envs/observations.py
       - pdc/envs/terms.py
       - pdc/eval/tabletop.py
+      - pdc/eval/headline.py
       - pdc/vision
       - pdc/rl/__init__.py
       - pdc/rl/actor_critic.py
@@ -341,8 +362,10 @@ stages:
       - checkpoints/tabletop_${train_tabletop.model.modality}:
           persist: true   # resume from here; delete it to train from scratch
       - models/tabletop_${train_tabletop.model.modality}
+      - metrics/tabletop_${train_tabletop.model.modality}_details.json:   # every figure
+          cache: false
     metrics:
-      - metrics/tabletop_${train_tabletop.model.modality}.json:
+      - metrics/tabletop_${train_tabletop.model.modality}.json:           # the headline
           cache: false
     plots:
       - metrics/tabletop_${train_tabletop.model.modality}_train.csv:
@@ -358,7 +381,7 @@ stages:
       --motions data/processed/motions/motions.npz --prior models/pulse_x
       --tabletop models/tabletop_${train_kitchen.warm_start}
       --checkpoints checkpoints/kitchen --out models/kitchen --metrics metrics/kitchen.json
-      --plots metrics/kitchen_train.csv
+      --details metrics/kitchen_details.json --plots metrics/kitchen_train.csv
     deps:
       - stages/train_kitchen.py
       - pdc/train/kitchen.py
@@ -385,6 +408,7 @@ stages:
       - pdc/envs/terms.py
       - pdc/eval/tabletop.py
       - pdc/eval/kitchen.py
+      - pdc/eval/headline.py
       - pdc/vision
       - pdc/rl
       - pdc/models/__init__.py
@@ -411,8 +435,10 @@ stages:
       - checkpoints/kitchen:
           persist: true   # resume from here; delete it to train from scratch
       - models/kitchen
+      - metrics/kitchen_details.json:   # every figure of the evaluation
+          cache: false
     metrics:
-      - metrics/kitchen.json:
+      - metrics/kitchen.json:           # the headline (pdc.eval.headline)
           cache: false
     plots:
       - metrics/kitchen_train.csv:
@@ -423,7 +449,8 @@ stages:
   evaluate:
     cmd: >-
       python stages/evaluate.py --models models --train-metrics metrics
-      --metrics metrics/eval_{task}.json --reports reports
+      --metrics metrics/eval_{task}.json --details metrics/eval_{task}_details.json
+      --reports reports
       --scene data/processed/kitchens/tabletop --objects data/processed/objects
       --pregrasps data/processed/pregrasps/pregrasps.npz
       --motions data/processed/motions/motions.npz --prior models/pulse_x
@@ -468,7 +495,16 @@ stages:
       - evaluate
     outs:
       - reports   # report.md, videos/<model>.mp4, logs/<model>.mcap
-    metrics:
+      # every figure of each task (what the report reads)
+      - metrics/eval_imitation_details.json:
+          cache: false
+      - metrics/eval_prior_details.json:
+          cache: false
+      - metrics/eval_tabletop_details.json:
+          cache: false
+      - metrics/eval_kitchen_details.json:
+          cache: false
+    metrics:   # the headline of each task, per model (pdc.eval.headline)
       - metrics/eval_imitation.json:
           cache: false
       - metrics/eval_prior.json:

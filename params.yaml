@@ -53,7 +53,7 @@ train_imitator:
     desired_kl: 0.0
     epochs: 4
     minibatches: 2
-    action_sigma: 0.05      # action units; in radians: metrics/phc_x.json exploration_sigma_rad
+    action_sigma: 0.05      # action units; rad: metrics/phc_x_details.json exploration_sigma_rad
     max_grad_norm: 300.0     # a guard against spikes (norms ~130 early), not a clip every step
     clip_value: false
   runner:
@@ -140,6 +140,14 @@ distill_prior:
     fall_head_height: 0.9   # m (standing head: ~1.5 m)
     start_head_height: 1.3
     random_sigma: 0.3
+  authority:                # closed loop: wrist spread and upright share (docs/prior.md)
+    sigmas: [0.36, 1.0]     # z_task scales: the task policy's sigma, a unit
+    rollouts: 8             # copies per standing start
+    starts: 2
+    explore_steps: 30       # 1 s of latent noise, then the prior's mean to 5 s
+    total_steps: 150
+    fall_head_height: 0.9
+    min_head_height: 1.3
 
 synth_kitchens:
   layouts: [kitchen_single_wall, kitchen_galley, kitchen_l_shaped, kitchen_u_shaped,

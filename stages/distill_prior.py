@@ -1,7 +1,7 @@
 """Stage `distill_prior`: PULSE-X, the latent motion prior distilled from PHC-X by online DAgger.
 
     python stages/distill_prior.py [--teacher DIR --motions F --checkpoints DIR --out DIR
-                                    --metrics F --plots F --params params.yaml]
+                                    --metrics F --details F --plots F --params params.yaml]
 
 Resumable: run it again after an interruption and it continues from the newest checkpoint in
 --checkpoints (delete that folder to start over; it must, when the model or the teacher changed).
@@ -32,7 +32,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--checkpoints", default="checkpoints/pulse_x",
                         help="checkpoints, TensorBoard events and history (kept across runs)")
     parser.add_argument("--out", default="models/pulse_x", help="model folder")
-    parser.add_argument("--metrics", default="metrics/pulse_x.json")
+    parser.add_argument("--metrics", default="metrics/pulse_x.json",
+                        help="the headline metrics (DVC metrics; pdc.eval.headline)")
+    parser.add_argument("--details", help="every figure of the evaluation (default: beside "
+                        "--metrics, <name>_details.json)")
     parser.add_argument("--plots", default="metrics/pulse_x_train.csv")
     parser.add_argument("--params", default="params.yaml")
     args = parser.parse_args(argv)
@@ -41,7 +44,8 @@ def main(argv: list[str] | None = None) -> int:
     maybe_relaunch(cfg.nproc, __file__, argv)  # nproc > 1: torchrun, then here again
     paths = PriorPaths(teacher=Path(args.teacher), motions=Path(args.motions),
                        checkpoints=Path(args.checkpoints), model_dir=Path(args.out),
-                       metrics=Path(args.metrics), plots=Path(args.plots))
+                       metrics=Path(args.metrics), plots=Path(args.plots),
+                       details=Path(args.details) if args.details else None)
     try:
         m = distill_prior(cfg, paths)
     except (FileNotFoundError, CheckpointMismatch) as exc:

@@ -1,13 +1,16 @@
 """Stage `evaluate`: every trained policy (imitator, prior, tabletop oracle and visual
 policies, and any other registered task) with deterministic actions on fixed seeds.
 
-    python stages/evaluate.py [--models DIR --train-metrics DIR --metrics PATTERN --reports DIR
-                               --scene DIR --objects DIR --pregrasps F --motions F --prior DIR
-                               --kitchens DIR --params params.yaml]
+    python stages/evaluate.py [--models DIR --train-metrics DIR --metrics PATTERN
+                               --details PATTERN --reports DIR --scene DIR --objects DIR
+                               --pregrasps F --motions F --prior DIR --kitchens DIR
+                               --params params.yaml]
 
-Writes metrics/eval_<task>.json (--metrics, with {task}), reports/report.md (the paper's
-tables beside ours), reports/videos/<model>.mp4 and reports/logs/<model>.mcap
-(docs/evaluation.md). Params: the ``evaluate`` section.
+Writes metrics/eval_<task>_details.json (--details, with {task}: every figure, what the
+report reads), metrics/eval_<task>.json (--metrics: the headline numbers per model, DVC
+metrics, ``pdc.eval.headline``), reports/report.md (the paper's tables beside ours),
+reports/videos/<model>.mp4 and reports/logs/<model>.mcap (docs/evaluation.md). Params: the
+``evaluate`` section.
 """
 
 from __future__ import annotations
@@ -32,7 +35,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--train-metrics", default="metrics",
                         help="the training stages' metrics and curves (compute used)")
     parser.add_argument("--metrics", default="metrics/eval_{task}.json",
-                        help="each task's evaluation metrics ({task} is its name)")
+                        help="each task's headline metrics ({task} is its name)")
+    parser.add_argument("--details", help="each task's every figure, what the report reads "
+                        "(default: beside --metrics, eval_{task}_details.json)")
     parser.add_argument("--reports", default="reports", help="report.md, videos/, logs/")
     add_input_flags(parser)
     parser.add_argument("--kitchens", default="data/processed/kitchens")
@@ -40,12 +45,15 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if "{task}" not in args.metrics:
         parser.error("--metrics must contain {task}")
+    if args.details is not None and "{task}" not in args.details:
+        parser.error("--details must contain {task}")
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(message)s")
     cfg = load_section(EvaluateConfig, "evaluate", args.params)
     ctx = EvalContext(cfg=cfg, models=Path(args.models), train_metrics=Path(args.train_metrics),
                       inputs=TabletopPaths.from_args(args), kitchens=Path(args.kitchens))
     try:
-        out = evaluate_all(ctx, EvaluatePaths(metrics=args.metrics, reports=Path(args.reports)))
+        out = evaluate_all(ctx, EvaluatePaths(metrics=args.metrics, reports=Path(args.reports),
+                                              details=args.details))
     except (FileNotFoundError, ValueError) as exc:
         print(f"evaluate: {exc}", file=sys.stderr)
         return 1

@@ -2,7 +2,10 @@
 and GRAB sequences -> pre-grasps (hand pose before contact, in the object's frame).
 
     python stages/extract_pregrasps.py [--grab DIR] [--objects-out DIR] [--pregrasps-out DIR]
-        [--cache DIR] [--params params.yaml]
+        [--cache DIR] [--metrics F] [--params params.yaml]
+
+`--pregrasps-out` holds `pregrasps.npz` and `stats.json` (every count, the dropped sequences);
+`--metrics` gets the headline numbers of `stats.json` (DVC metrics, `pdc.eval.headline`).
 """
 
 from __future__ import annotations
@@ -13,6 +16,7 @@ import sys
 
 from pdc.config import load_section
 from pdc.data.pregrasp_build import ExtractPregraspsConfig, PregraspError, extract_pregrasps
+from pdc.eval.headline import pregrasps_headline, write_headline
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -27,6 +31,8 @@ def main(argv: list[str] | None = None) -> int:
                         help="output folder for pregrasps.npz and stats.json")
     parser.add_argument("--cache", default="data/cache/coacd",
                         help="CoACD decompositions by mesh hash, kept across runs ('' for none)")
+    parser.add_argument("--metrics", default="metrics/extract_pregrasps.json",
+                        help="the headline metrics (DVC metrics; pdc.eval.headline)")
     parser.add_argument("--params", default="params.yaml")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(message)s")
@@ -37,6 +43,7 @@ def main(argv: list[str] | None = None) -> int:
     except PregraspError as exc:
         print(f"extract_pregrasps: {exc}", file=sys.stderr)
         return 1
+    write_headline(args.metrics, pregrasps_headline(stats))
     run = stats["run"]
     hits = sum(r["cache_hit"] for r in run["objects"].values())
     use = stats["hand_use"]["all"]

@@ -1,6 +1,10 @@
 """Stage `retarget`: AMASS body motion (+ GRAB hand motion) -> the humanoid's motion library.
 
-    python stages/retarget.py --amass DIR [--hands DIR] --out DIR [--params params.yaml]
+    python stages/retarget.py --amass DIR [--hands DIR] --out DIR [--metrics F]
+        [--params params.yaml]
+
+`--out` holds `motions.npz` and `stats.json` (every count, the dropped clips); `--metrics` gets
+the headline numbers of `stats.json` (DVC metrics, `pdc.eval.headline`).
 """
 
 from __future__ import annotations
@@ -12,6 +16,7 @@ import sys
 from pdc.config import load_section
 from pdc.data.build_library import RetargetError, build_motion_library
 from pdc.data.retarget import RetargetConfig
+from pdc.eval.headline import motions_headline, write_headline
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -23,6 +28,8 @@ def main(argv: list[str] | None = None) -> int:
                         help="folder of GRAB sequences to draw hand motion from ('' for none)")
     parser.add_argument("--out", default="data/processed/motions",
                         help="output folder for motions.npz and stats.json")
+    parser.add_argument("--metrics", default="metrics/retarget.json",
+                        help="the headline metrics (DVC metrics; pdc.eval.headline)")
     parser.add_argument("--params", default="params.yaml")
     parser.add_argument("--no-progress", action="store_true")
     args = parser.parse_args(argv)
@@ -34,6 +41,7 @@ def main(argv: list[str] | None = None) -> int:
     except RetargetError as exc:
         print(f"retarget: {exc}", file=sys.stderr)
         return 1
+    write_headline(args.metrics, motions_headline(stats))
     print(f"retarget: kept {stats['clips_kept']} of {stats['clips_read']} clips, "
           f"{stats['frames']} frames ({stats['hours'] * 60:.1f} min); dropped {stats['dropped']}")
     return 0

@@ -1,7 +1,7 @@
 """Stage `train_imitator`: PHC-X, PPO motion imitation of the whole motion library.
 
     python stages/train_imitator.py [--motions F --checkpoints DIR --out DIR --metrics F
-                                     --plots F --params params.yaml]
+                                     --details F --plots F --params params.yaml]
 
 Resumable: run it again after an interruption and it continues from the newest checkpoint in
 --checkpoints (delete that folder to start over).
@@ -31,7 +31,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--checkpoints", default="checkpoints/phc_x",
                         help="checkpoints, TensorBoard events and history (kept across runs)")
     parser.add_argument("--out", default="models/phc_x", help="model folder")
-    parser.add_argument("--metrics", default="metrics/phc_x.json")
+    parser.add_argument("--metrics", default="metrics/phc_x.json",
+                        help="the headline metrics (DVC metrics; pdc.eval.headline)")
+    parser.add_argument("--details", help="every figure of the evaluation (default: beside "
+                        "--metrics, <name>_details.json)")
     parser.add_argument("--plots", default="metrics/phc_x_train.csv")
     parser.add_argument("--params", default="params.yaml")
     args = parser.parse_args(argv)
@@ -40,7 +43,8 @@ def main(argv: list[str] | None = None) -> int:
     maybe_relaunch(cfg.nproc, __file__, argv)  # nproc > 1: torchrun, then here again
     paths = ImitatorPaths(motions=Path(args.motions), checkpoints=Path(args.checkpoints),
                           model_dir=Path(args.out), metrics=Path(args.metrics),
-                          plots=Path(args.plots))
+                          plots=Path(args.plots),
+                          details=Path(args.details) if args.details else None)
     try:
         m = train_imitator(cfg, paths)
     except (FileNotFoundError, CheckpointMismatch) as exc:

@@ -3,7 +3,7 @@ visual tabletop policy ``models/tabletop_<warm_start>/`` (docs/kitchen.md).
 
     python stages/train_kitchen.py [--kitchens DIR --objects DIR --pregrasps F --motions F
                                     --prior DIR --tabletop DIR --checkpoints DIR --out DIR
-                                    --metrics F --plots F --params params.yaml]
+                                    --metrics F --details F --plots F --params params.yaml]
 
 Resumable: run it again after an interruption and it continues from the newest checkpoint in
 --checkpoints (delete that folder to start over; a new warm start needs an empty folder).
@@ -39,7 +39,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--checkpoints", default="checkpoints/kitchen",
                         help="checkpoints, TensorBoard events and history (kept across runs)")
     parser.add_argument("--out", default="models/kitchen", help="model folder")
-    parser.add_argument("--metrics", default="metrics/kitchen.json")
+    parser.add_argument("--metrics", default="metrics/kitchen.json",
+                        help="the headline metrics (DVC metrics; pdc.eval.headline)")
+    parser.add_argument("--details", help="every figure of the evaluation (default: beside "
+                        "--metrics, <name>_details.json)")
     parser.add_argument("--plots", default="metrics/kitchen_train.csv")
     parser.add_argument("--params", default="params.yaml")
     args = parser.parse_args(argv)
@@ -51,7 +54,8 @@ def main(argv: list[str] | None = None) -> int:
                           prior=Path(args.prior),
                           tabletop=Path(args.tabletop or f"models/tabletop_{cfg.warm_start}"))
     out = OutputPaths(checkpoints=Path(args.checkpoints), model_dir=Path(args.out),
-                      metrics=Path(args.metrics), plots=Path(args.plots))
+                      metrics=Path(args.metrics), plots=Path(args.plots),
+                      details=Path(args.details) if args.details else None)
     try:
         m = train_kitchen(cfg, inputs, out)
     except (FileNotFoundError, ValueError, CheckpointMismatch) as exc:

@@ -3,7 +3,7 @@ baseline), an MLP policy in the PULSE-X latent space, trained with PPO.
 
     python stages/train_oracle.py [--scene DIR --objects DIR --pregrasps F --motions F
                                    --prior DIR --checkpoints DIR --out DIR --metrics F
-                                   --plots F --params params.yaml]
+                                   --details F --plots F --params params.yaml]
 
 Resumable: run it again after an interruption and it continues from the newest checkpoint in
 --checkpoints (delete that folder to start over).
@@ -34,7 +34,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--checkpoints", default="checkpoints/tabletop_state",
                         help="checkpoints, TensorBoard events and history (kept across runs)")
     parser.add_argument("--out", default="models/tabletop_state", help="model folder")
-    parser.add_argument("--metrics", default="metrics/tabletop_state.json")
+    parser.add_argument("--metrics", default="metrics/tabletop_state.json",
+                        help="the headline metrics (DVC metrics; pdc.eval.headline)")
+    parser.add_argument("--details", help="every figure of the evaluation (default: beside "
+                        "--metrics, <name>_details.json)")
     parser.add_argument("--plots", default="metrics/tabletop_state_train.csv")
     parser.add_argument("--params", default="params.yaml")
     args = parser.parse_args(argv)
@@ -43,7 +46,8 @@ def main(argv: list[str] | None = None) -> int:
     maybe_relaunch(cfg.nproc, __file__, argv)  # nproc > 1: torchrun, then here again
     inputs = TabletopPaths.from_args(args)
     out = OutputPaths(checkpoints=Path(args.checkpoints), model_dir=Path(args.out),
-                      metrics=Path(args.metrics), plots=Path(args.plots))
+                      metrics=Path(args.metrics), plots=Path(args.plots),
+                      details=Path(args.details) if args.details else None)
     try:
         m = train_oracle(cfg, inputs, out)
     except (FileNotFoundError, ValueError, CheckpointMismatch) as exc:

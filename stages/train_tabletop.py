@@ -4,9 +4,10 @@ modality (rgb, rgbd, stereo) is the param ``train_tabletop.model.modality``.
 
     python stages/train_tabletop.py [--scene DIR --objects DIR --pregrasps F --motions F
                                      --prior DIR --checkpoints DIR --out DIR --metrics F
-                                     --plots F --params params.yaml]
+                                     --details F --plots F --params params.yaml]
 
-Defaults write models/tabletop_<modality>/ and metrics/tabletop_<modality>.json. Resumable:
+Defaults write models/tabletop_<modality>/, metrics/tabletop_<modality>.json (the
+headline) and metrics/tabletop_<modality>_details.json. Resumable:
 run it again after an interruption and it continues from the newest checkpoint in
 --checkpoints (delete that folder to start over).
 
@@ -36,7 +37,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--checkpoints", help="checkpoints, TensorBoard events and history "
                         "(kept across runs; default checkpoints/tabletop_<modality>)")
     parser.add_argument("--out", help="model folder (default models/tabletop_<modality>)")
-    parser.add_argument("--metrics", help="default metrics/tabletop_<modality>.json")
+    parser.add_argument("--metrics", help="the headline metrics (DVC metrics; "
+                        "pdc.eval.headline); default metrics/tabletop_<modality>.json")
+    parser.add_argument("--details", help="every figure of the evaluation (default: beside "
+                        "--metrics, <name>_details.json)")
     parser.add_argument("--plots", help="default metrics/tabletop_<modality>_train.csv")
     parser.add_argument("--params", default="params.yaml")
     args = parser.parse_args(argv)
@@ -47,7 +51,8 @@ def main(argv: list[str] | None = None) -> int:
     out = OutputPaths(checkpoints=Path(args.checkpoints or f"checkpoints/{name}"),
                       model_dir=Path(args.out or f"models/{name}"),
                       metrics=Path(args.metrics or f"metrics/{name}.json"),
-                      plots=Path(args.plots or f"metrics/{name}_train.csv"))
+                      plots=Path(args.plots or f"metrics/{name}_train.csv"),
+                      details=Path(args.details) if args.details else None)
     try:
         m = train_tabletop(cfg, TabletopPaths.from_args(args), out)
     except (FileNotFoundError, ValueError, CheckpointMismatch) as exc:

@@ -19,6 +19,7 @@ from conftest import kill_after_checkpoint, start_stage
 from pdc.config import from_dict
 from pdc.data.motionlib import MotionLibrary
 from pdc.envs.latent import LatentActions, split_imitation_obs
+from pdc.eval.headline import prior_headline, rounded
 from pdc.rl.dagger import DaggerCollector
 from pdc.train.imitator import (CheckpointMismatch, TrainImitatorConfig, make_env, make_policy,
                                 save_model)
@@ -62,6 +63,7 @@ def _section(iterations: int, save_every: int, **over) -> dict:
                    "save_every": save_every, "keep_checkpoints": 2, "progress": False},
         "loss": {"kl_anneal_iterations": 4},
         "standing": {"num_steps": 30},
+        "authority": {"rollouts": 4, "total_steps": 40},
     }
     section.update(over)
     return section
@@ -178,7 +180,17 @@ def test_stage_writes_model_metrics_and_standing_figures(teacher, mini_library, 
     assert prior["mean_steps"] >= 1.5 * normal["mean_steps"], st
     assert prior["still_up_frac"] >= 0.75 and uniform["still_up_frac"] <= 0.25, st
     assert st["hold_mean_pose"]["still_up_frac"] == 1.0, st  # the reference stands throughout
-    assert json.loads((tmp_path / "metrics.json").read_text()) == json.loads(json.dumps(m))
+    # the closed-loop authority: per latent scale both wrists' spread and the upright share,
+    # in the headline too
+    for key in ("s0.36", "s1"):
+        a = m["authority"][key]
+        assert set(a["wrist_spread_m"]) == {"L", "R"} and min(a["wrist_spread_m"].values()) > 0
+        assert 0.0 <= a["upright_frac"] <= 1.0 and a["action_change_per_z"] > 0
+    headline = json.loads((tmp_path / "metrics.json").read_text())
+    assert set(headline["authority"]) == {"s0.36", "s1"}
+    # the details file is what the stage returns; the metrics file its headline
+    assert json.loads((tmp_path / "metrics_details.json").read_text()) == json.loads(json.dumps(m))
+    assert json.loads((tmp_path / "metrics.json").read_text()) == rounded(prior_headline(m))
     for name in ("pulse.pt", "config.json", "revision.txt", "eval_per_clip.json", "README.md"):
         assert (model / name).is_file(), name
     latent = LatentActions.load(model)

@@ -137,7 +137,7 @@ def test_report_renders_with_missing_kitchen_metrics():
                          figures)
     assert "| PDC stereo | stereo 80 px | 25.0 (4) | 96.4 † | 120 | n/a | not run |" in text
     kitchen = text[text.index("## Kitchens"):text.index("## Motion imitation")]
-    assert "not run: metrics/eval_kitchen.json does not exist" in kitchen
+    assert "not run: metrics/eval_kitchen_details.json does not exist" in kitchen
     assert "| kitchen | test | test | not run |" in kitchen
     assert "not run: no model" in text
     assert "| PDC stereo | train | cubesmall | 4 | 25.0 | n/a | 120 |" in text
@@ -396,14 +396,17 @@ def test_stage_writes_every_declared_metrics_file_and_the_report(tmp_path):
                                               tmp_path / "reports"))
     finally:
         TASKS.pop("toy")
-    toy = json.loads((tmp_path / "eval_toy.json").read_text())
+    toy = json.loads((tmp_path / "eval_toy_details.json").read_text())
     assert toy["status"] == "ok" and toy["models"]["toy"]["seed"] == 5
     assert toy["models"]["toy"]["compute"] == {"samples": None, "iterations": None, "hours": None}
-    assert json.loads((tmp_path / "eval_kitchen.json").read_text())["status"] == "not run"
+    assert json.loads((tmp_path / "eval_kitchen_details.json").read_text())["status"] == "not run"
+    # the DVC metrics: the headline numbers only (no seed, no timing), empty when not run
+    assert json.loads((tmp_path / "eval_toy.json").read_text()) == {"toy": {"score": 1.0}}
+    assert json.loads((tmp_path / "eval_kitchen.json").read_text()) == {}
     assert out["kitchen"]["status"] == "not run"
     assert set(out) == {"toy", "kitchen"}
-    assert sorted(p.name for p in tmp_path.glob("eval_*.json")) == ["eval_kitchen.json",
-                                                                    "eval_toy.json"]
+    assert sorted(p.name for p in tmp_path.glob("eval_*.json")) == [
+        "eval_kitchen.json", "eval_kitchen_details.json", "eval_toy.json", "eval_toy_details.json"]
     # the report reads the metrics files back: the kitchen's reason, the tasks not evaluated
     # named by their missing file
     report = (tmp_path / "reports" / "report.md").read_text()
@@ -413,4 +416,4 @@ def test_stage_writes_every_declared_metrics_file_and_the_report(tmp_path):
     assert f"not run: {out['kitchen']['reason']}" in kitchen
     assert "| kitchen | train | train | not run |" in kitchen
     for task in ("tabletop", "imitation", "prior"):
-        assert f"not run: metrics/eval_{task}.json does not exist" in report, task
+        assert f"not run: metrics/eval_{task}_details.json does not exist" in report, task

@@ -276,9 +276,12 @@ def test_stage_writes_model_and_metrics_and_resumes_after_a_kill(inputs, tmp_pat
     proc = start_stage("train_oracle.py", tmp_path, **flags)
     out, _ = proc.communicate(timeout=240)
     assert proc.returncode == 0, out
-    m = json.loads((tmp_path / "m.json").read_text())
-    assert m["iterations"] == left + 2  # continued, not restarted
-    assert m["samples"] == (left + 2) * 2 * 4  # iterations x 2 envs x horizon 4
+    headline = json.loads((tmp_path / "m.json").read_text())
+    assert headline["iterations"] == left + 2  # continued, not restarted
+    assert headline["samples"] == (left + 2) * 2 * 4  # iterations x 2 envs x horizon 4
+    m = json.loads((tmp_path / "m_details.json").read_text())  # every figure
+    assert (m["iterations"], m["samples"]) == (headline["iterations"], headline["samples"])
+    assert headline["untrained"]["success_rate"] == m["untrained"]["success_rate"]
     config = json.loads((tmp_path / "model" / "config.json").read_text())
     assert config["revision"]
     check_tabletop_summary(m, 2, config["objects"])  # eval: 1 round x 2 envs

@@ -75,7 +75,8 @@ def test_stage_trains_resumes_after_a_kill_and_loads_back(inputs, tmp_path):  # 
     proc = start_stage("train_tabletop.py", tmp_path, **flags)
     out, _ = proc.communicate(timeout=240)
     assert proc.returncode == 0, out
-    m = json.loads((tmp_path / "m.json").read_text())
+    assert json.loads((tmp_path / "m.json").read_text())["iterations"] == left + 2
+    m = json.loads((tmp_path / "m_details.json").read_text())  # every figure
     assert m["iterations"] == left + 2 and m["modality"] == "stereo" and m["image_size"] == 16
     assert m["samples"] == (left + 2) * 2 * 4  # iterations x 2 envs x horizon 4
     from pdc.train.tabletop import load_tabletop_policy

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import json
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -39,6 +40,20 @@ from pdc.sim.cpu import CpuSimulator
 
 SCALES = (0.36, 1.0, 3.0)  # the task policy's sigma, a unit, the prior's tails
 WRISTS = {"L": sk.BODY_NAMES.index("L_Wrist"), "R": sk.BODY_NAMES.index("R_Wrist")}
+
+
+@dataclass(frozen=True)
+class AuthorityConfig:
+    """The closed-loop authority check (``rollout_authority``; ``distill_prior``'s
+    ``authority`` metrics)."""
+
+    sigmas: tuple[float, ...] = (0.36, 1.0)  # z_task scales: the task policy's sigma, a unit
+    rollouts: int = 8  # copies of the humanoid per start
+    starts: int = 2  # standing starts (first frames of standing clips)
+    explore_steps: int = 30  # 1 s of latent noise at 30 Hz
+    total_steps: int = 150  # 5 s in all: upright after it
+    fall_head_height: float = 0.9  # m
+    min_head_height: float = 1.3  # m: a start's head above this
 
 
 def standing_proprio(lib: MotionLibrary, num_envs: int, min_head_height: float = 1.3

@@ -1,5 +1,6 @@
-"""``reports/report.md`` from the evaluation metrics (``metrics/eval_<task>.json``): tables shaped
-like the PDC paper's Table 1 (tabletop: Succ and E_pos by input modality on the training and
+"""``reports/report.md`` from the evaluation's details (``metrics/eval_<task>_details.json``,
+every figure; ``metrics/eval_<task>.json`` holds only the headline numbers): tables shaped like
+the PDC paper's Table 1 (tabletop: Succ and E_pos by input modality on the training and
 test objects) and Table 2 (kitchens: Succ_search, Succ_grasp, Succ_traj, E_pos on training and
 test scenes x objects; drawers: Succ_search, Succ_drawer), per-object tables, the imitation and
 prior checks, each number with the paper's published figure in the next column and the compute
@@ -9,8 +10,8 @@ Paper figures come only from ``pdc/eval/paper_figures.json`` (each with its sour
 no figure there shows ``n/a``. A task whose metrics are missing (not registered, no model, or
 its split not run) shows ``not run`` with the reason, never an error.
 
-Kitchen metrics (``metrics/eval_kitchen.json``, written by the kitchen task's evaluator) are
-read as ``models.<name>``: ``splits`` nested ``{"<train|test>_scenes": {"<train|test>_objects":
+Kitchen metrics (``metrics/eval_kitchen_details.json``, written by the kitchen task's evaluator)
+are read as ``models.<name>``: ``splits`` nested ``{"<train|test>_scenes": {"<train|test>_objects":
 summary}}`` (as ``pdc.train.kitchen.evaluate_splits`` makes it; flat keys
 ``<s>_scenes/<o>_objects`` are read too; a ``{"skipped": reason}`` entry is ``not run``), each
 summary with ``episodes_object``, ``succ_search``, ``succ_grasp``, ``succ_traj`` (fractions),
@@ -101,7 +102,7 @@ def _table(header: list[str], rows: list[list[str]]) -> list[str]:
 def _status(ev: dict | None, task: str) -> str | None:
     """None when ``ev`` has results, else why not."""
     if ev is None:
-        return f"metrics/eval_{task}.json does not exist"
+        return f"metrics/eval_{task}_details.json does not exist"
     if ev.get("status") != "ok":
         return ev.get("reason", ev.get("status", "unknown"))
     return None
@@ -363,8 +364,8 @@ def render_report(evals: dict[str, dict | None], figures: dict[str, dict] | None
     lines = ["# Evaluation report", "",
              "Deterministic policies (action means) on fixed seeds"
              + (f" (seed {', '.join(seeds)})" if seeds else "")
-             + ", written by the `evaluate` stage from `metrics/eval_*.json`. Each figure is "
-             "followed by the paper's (Luo et al. 2025, PDC) where one was found.", ""]
+             + ", written by the `evaluate` stage from `metrics/eval_*_details.json`. Each "
+             "figure is followed by the paper's (Luo et al. 2025, PDC) where one was found.", ""]
     lines += tabletop_section(evals.get("tabletop"), paper)
     lines += kitchen_section(evals.get("kitchen"), paper)
     lines += imitation_section(evals.get("imitation"), paper)

@@ -1,12 +1,15 @@
 """The ``evaluate`` stage's work: every trained policy of every registered task
-(``pdc.eval.registry``) with deterministic actions on fixed seeds; ``metrics/eval_<task>.json``
-per task (``status``, ``seed``, ``models.<folder name>``: the task's metrics plus ``compute``,
-the training samples and hours, and ``recording``, the metrics line of the recorded
-episodes); an MP4 and an MCAP log per policy; ``reports/report.md``.
+(``pdc.eval.registry``) with deterministic actions on fixed seeds. Per task, two files:
+``metrics/eval_<task>_details.json`` (``status``, ``seed``, ``models.<folder name>``: the
+task's metrics plus ``compute``, the training samples and hours, ``recording``, the metrics
+line of the recorded episodes, and ``seconds``), which the report reads, and
+``metrics/eval_<task>.json``, the DVC metrics: the headline numbers only, per model folder
+(the one model's alone for the imitation, prior and kitchen tasks:
+``pdc.eval.headline.eval_headline``). An MP4 and an MCAP log per policy; ``reports/report.md``.
 
 A task named in the params but not registered, or with no trained model, gets
-``{"status": "not run", "reason": ...}`` in its metrics file, so every declared metrics file
-exists and the report says why.
+``{"status": "not run", "reason": ...}`` in its details file and an empty headline, so every
+declared file exists and the report says why.
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ from pathlib import Path
 import torch
 
 from pdc.eval.record import RecordConfig, record_episodes
+from pdc.eval.headline import details_pattern, write_eval_headline
 from pdc.eval.registry import EvalContext, EvaluateConfig, TaskNotAvailable, get_task
 from pdc.eval.report import load_evals, write_report
 from pdc.io import write_json
@@ -30,8 +34,13 @@ log = logging.getLogger(__name__)
 
 @dataclass(frozen=True)
 class EvaluatePaths:
-    metrics: str  # pattern of each task's metrics file, with ``{task}``
+    metrics: str  # pattern of each task's headline metrics file, with ``{task}``
     reports: Path  # report.md, videos/, logs/
+    details: str | None = None  # pattern of each task's details; default: beside ``metrics``
+
+    @property
+    def details_file(self) -> str:
+        return self.details or details_pattern(self.metrics)
 
 
 def training_compute(name: str, train_metrics: Path) -> dict:
@@ -91,14 +100,15 @@ def evaluate_task(name: str, ctx: EvalContext, reports: Path) -> dict:
 
 
 def evaluate_all(ctx: EvalContext, paths: EvaluatePaths) -> dict:
-    """Evaluate every task of ``ctx.cfg.tasks``, write each metrics file and the report;
-    return task -> metrics."""
+    """Evaluate every task of ``ctx.cfg.tasks``, write each task's details and headline
+    metrics and the report; return task -> details."""
     if ctx.cfg.torch_threads > 0:
         torch.set_num_threads(ctx.cfg.torch_threads)
     torch.manual_seed(ctx.cfg.seed)
     out = {}
     for name in ctx.cfg.tasks:
         out[name] = evaluate_task(name, ctx, paths.reports)
-        write_json(paths.metrics.format(task=name), out[name])
-    write_report(paths.reports / "report.md", load_evals(paths.metrics))
+        write_json(paths.details_file.format(task=name), out[name])
+        write_eval_headline(paths.metrics.format(task=name), out[name])
+    write_report(paths.reports / "report.md", load_evals(paths.details_file))
     return out

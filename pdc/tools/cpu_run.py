@@ -6,12 +6,13 @@ The stage's section of ``params.yaml`` with ``params-cpu.yaml``'s section merged
 key) trains in its own folders, beside the mini run's and never in them:
 
     checkpoints/<name>_cpu/   checkpoints, history.csv, TensorBoard (resumable: run it again)
-    models/<name>_cpu/        the model folder, metrics.json, train.csv
+    models/<name>_cpu/        the model folder, metrics.json (headline), metrics_details.json,
+                              train.csv
 
 Then every kept checkpoint is evaluated (the stage's own evaluation), and two files are written:
 
     docs/results/<name>_cpu.json   the final metrics, the untrained figures, samples, training
-                                   hours (the history's collection + update time), cores, the
+                                   hours and seconds (the history's collection + update time), cores, the
                                    command, the git revision (and the one the run started
                                    at), the overrides, every
                                    checkpoint's figures and the first checkpoint that meets

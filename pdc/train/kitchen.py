@@ -29,6 +29,7 @@ from pdc.envs.kitchen_scene import build_kitchen_scene
 from pdc.envs.latent import LatentActions
 from pdc.envs.multi_scene import MultiSceneEnv
 from pdc.envs.tabletop_visual import VisualTabletopEnv
+from pdc.eval.headline import kitchen_headline, write_headline
 from pdc.eval.kitchen import SPLITS, evaluate_kitchen
 from pdc.io import write_json
 from pdc.models.visual import VisualActorCritic
@@ -178,8 +179,8 @@ def evaluate_splits(cfg: TrainKitchenConfig, inputs: KitchenPaths, policy, modal
 @distributed.training_process
 def train_kitchen(cfg: TrainKitchenConfig, inputs: KitchenPaths, out: OutputPaths
                   ) -> dict | None:
-    """Warm start, train (or resume), evaluate, write the model folder and metrics; return the
-    metrics (None on ranks other than 0, which only train)."""
+    """Warm start, train (or resume), evaluate, write the model folder, the details and the
+    headline metrics; return the details (None on ranks other than 0, which only train)."""
     main = distributed.is_main()
     rank_cfg = distributed.rank_config(cfg)  # this rank's seed and simulation threads
     policy, tabletop = warm_start(inputs.tabletop, cfg)
@@ -222,7 +223,8 @@ def train_kitchen(cfg: TrainKitchenConfig, inputs: KitchenPaths, out: OutputPath
                "modality": modality, "image_size": size, "iterations": runner.iteration,
                "samples": runner.samples, "train_seconds_this_run": round(train_seconds, 1),
                "unstable_resets": unstable}
-    write_json(out.metrics, metrics)
+    write_json(out.details_file, metrics)
+    write_headline(out.metrics, kitchen_headline(metrics))
     train = splits["train_scenes"]["train_objects"]
     save_policy(out.model_dir, policy, resolved,
                 f"# kitchen policy ({modality}, {size} px), warm-started from "

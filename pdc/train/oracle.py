@@ -25,6 +25,7 @@ from pdc.data.motionlib import MotionLibrary
 from pdc.envs.latent import LatentActions
 from pdc.envs.tabletop import TabletopConfig, TabletopEnv
 from pdc.envs.tabletop_scene import build_tabletop_scene
+from pdc.eval.headline import details_path, tabletop_headline, write_headline
 from pdc.eval.tabletop import evaluate_tabletop
 from pdc.io import write_json
 from pdc.models.mlp import MLPActorCritic
@@ -107,8 +108,13 @@ def add_input_flags(parser) -> None:
 class OutputPaths:
     checkpoints: Path  # persistent: checkpoints, TensorBoard events, history.csv
     model_dir: Path
-    metrics: Path
+    metrics: Path  # the headline (DVC metrics: pdc.eval.headline)
     plots: Path  # training curve CSV (DVC plots)
+    details: Path | None = None  # every figure; default: beside metrics, <name>_details.json
+
+    @property
+    def details_file(self) -> Path:
+        return self.details or details_path(self.metrics)
 
 
 def make_tabletop_env(env_cfg: TabletopConfig, num_envs: int, substeps: int, num_threads: int,
@@ -162,8 +168,8 @@ def deterministic(policy):
 @distributed.training_process
 def train_oracle(cfg: TrainOracleConfig, inputs: TabletopPaths, out: OutputPaths
                  ) -> dict | None:
-    """Train (or resume), evaluate, write the model folder and metrics; return the metrics
-    (None on ranks other than 0, which only train)."""
+    """Train (or resume), evaluate, write the model folder, the details and the headline
+    metrics; return the details (None on ranks other than 0, which only train)."""
     main = distributed.is_main()
     rank_cfg = distributed.rank_config(cfg)  # this rank's seed and simulation threads
     env = make_tabletop_env(cfg.env, cfg.num_envs, cfg.substeps, rank_cfg.num_threads,
@@ -206,9 +212,11 @@ def train_oracle(cfg: TrainOracleConfig, inputs: TabletopPaths, out: OutputPaths
 
 def write_outputs(out: OutputPaths, policy, resolved: dict, metrics: dict, episodes: list,
                   readme_head: str) -> None:
-    """A tabletop stage's outputs: the metrics, the model folder (``readme_head`` then the
+    """A tabletop stage's outputs: the details (``metrics``) and the headline metrics
+    (``pdc.eval.headline.tabletop_headline``), the model folder (``readme_head`` then the
     evaluation lines of its README), the evaluation episodes and the training curve."""
-    write_json(out.metrics, metrics)
+    write_json(out.details_file, metrics)
+    write_headline(out.metrics, tabletop_headline(metrics))
     save_policy(out.model_dir, policy, resolved, readme_head +
                 "- `eval_episodes.json`: every evaluation episode (deterministic policy, fixed "
                 "seed).\n"

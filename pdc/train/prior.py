@@ -39,6 +39,8 @@ from pdc.data.motionlib import MotionLibrary
 from pdc.envs.reference_noise import (ReferenceFK, arm_dofs, perturbed_reference,
                                       smooth_offsets)
 from pdc.envs.latent import LatentActions, split_imitation_obs
+from pdc.eval.authority import AuthorityConfig, rollout_authority
+from pdc.eval.headline import details_path, prior_headline, write_headline
 from pdc.eval.imitation import evaluate_imitation
 from pdc.eval.standing import (StandingConfig, standing_comparison, standing_starts,  # noqa: F401
                                steps_until_fall)
@@ -100,6 +102,7 @@ class DistillPriorConfig:
     dagger: DaggerConfig = field(default_factory=DaggerConfig)
     loss: DistillLossConfig = field(default_factory=DistillLossConfig)
     standing: StandingConfig = field(default_factory=StandingConfig)
+    authority: AuthorityConfig = field(default_factory=AuthorityConfig)
 
 
 @dataclass(frozen=True)
@@ -108,8 +111,13 @@ class PriorPaths:
     motions: Path
     checkpoints: Path  # persistent: checkpoints, TensorBoard events, history.csv
     model_dir: Path
-    metrics: Path
+    metrics: Path  # the headline (DVC metrics: pdc.eval.headline)
     plots: Path  # training curve CSV (DVC plots)
+    details: Path | None = None  # every figure; default: beside metrics, <name>_details.json
+
+    @property
+    def details_file(self) -> Path:
+        return self.details or details_path(self.metrics)
 
 
 # -- the loss -----------------------------------------------------------------------------------
@@ -379,8 +387,8 @@ def build_trainer(cfg: DistillPriorConfig, paths: PriorPaths
 
 @distributed.training_process
 def distill_prior(cfg: DistillPriorConfig, paths: PriorPaths) -> dict | None:
-    """Distil (or resume), evaluate, write the model folder and metrics; return the metrics
-    (None on ranks other than 0, which only train)."""
+    """Distil (or resume), evaluate, write the model folder, the details and the headline
+    metrics; return the details (None on ranks other than 0, which only train)."""
     trainer, library = build_trainer(cfg, paths)
     env, model, teacher, resolved = trainer.env, trainer.model, trainer.teacher, trainer.config
     if trainer.resumed_from:
@@ -403,13 +411,19 @@ def distill_prior(cfg: DistillPriorConfig, paths: PriorPaths) -> dict | None:
     latent = LatentActions.load(paths.model_dir)  # the saved artifact, as downstream tasks see it
     standing = standing_comparison(env, latent, library, cfg.standing,
                                    torch.Generator().manual_seed(cfg.seed))
+    a = cfg.authority
+    authority = rollout_authority(latent, library, a.sigmas, a.rollouts, a.starts,
+                                  a.explore_steps, a.total_steps, a.fall_head_height,
+                                  a.min_head_height, seed=cfg.seed)
     s, t = student["summary"], teacher_eval["summary"]
     metrics = {**s, "teacher": t, "success_gap": t["success_rate"] - s["success_rate"],
                "mpjpe_gap_mm": s["mpjpe_mm"] - t["mpjpe_mm"], "standing": standing,
+               "authority": authority,
                "iterations": trainer.iteration, "samples": trainer.samples,
                "train_seconds_this_run": round(train_seconds, 1),
                "unstable_resets": env.sim.num_unstable}
-    write_json(paths.metrics, metrics)
+    write_json(paths.details_file, metrics)
+    write_headline(paths.metrics, prior_headline(metrics))
     (paths.model_dir / "revision.txt").write_text(resolved["revision"] + "\n")
     write_json(paths.model_dir / "eval_per_clip.json", student["per_clip"])
     _write_readme(paths.model_dir, metrics)

@@ -108,8 +108,8 @@ def log_frames(writer: SummaryWriter, env: VisualTabletopEnv, tag: str, step: in
 @distributed.training_process
 def train_tabletop(cfg: TrainTabletopConfig, inputs: TabletopPaths, out: OutputPaths
                    ) -> dict | None:
-    """Train (or resume), evaluate, write the model folder and metrics; return the metrics
-    (None on ranks other than 0, which only train)."""
+    """Train (or resume), evaluate, write the model folder, the details and the headline
+    metrics; return the details (None on ranks other than 0, which only train)."""
     main = distributed.is_main()
     env = make_visual_env(distributed.rank_config(cfg), inputs)
     policy = make_policy(cfg, env.obs_dim, env.act_dim, env.critic_obs_dim)
