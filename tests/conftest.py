@@ -5,11 +5,24 @@ fixture fails the test instead of skipping it silently."""
 from __future__ import annotations
 
 import os
+import re
 from pathlib import Path
 
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
+
+
+def resolve_dvc_template(value: str, params: dict) -> str:
+    """A dvc.yaml path with its ${section.key} templates filled from the params."""
+    def lookup(m):
+        node = params
+        for part in m.group(1).split("."):
+            node = node[part]
+        return str(node)
+    return re.sub(r"\$\{([\w.]+)\}", lookup, value)
+
+
 FIXTURES = REPO.parent / "shared" / "fixtures"
 
 

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import pytest
 import yaml
+from conftest import resolve_dvc_template
 
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
@@ -157,7 +158,7 @@ def test_github_anchor_rules():
 
 
 @pytest.mark.parametrize("path", MARKDOWN, ids=lambda p: str(p.relative_to(ROOT)))
-def test_relative_links_resolve(path):
+def test_relative_linksresolve_dvc_template(path):
     assert not broken_links(path), "broken links:\n" + "\n".join(broken_links(path))
 
 
@@ -216,16 +217,6 @@ def _has_key(params: dict, dotted: str) -> bool:
     return True
 
 
-def _resolve(value: str, params: dict) -> str:
-    """A dvc.yaml path with its ${section.key} templates filled from the params."""
-    def lookup(m):
-        node = params
-        for part in m.group(1).split("."):
-            node = node[part]
-        return str(node)
-    return re.sub(r"\$\{([\w.]+)\}", lookup, value)
-
-
 def pipeline_paths(params: dict) -> set[str]:
     """Every path dvc.yaml names as a stage's dependency or output (templates filled)."""
     out = set()
@@ -233,7 +224,7 @@ def pipeline_paths(params: dict) -> set[str]:
         for key in ("deps", "outs", "metrics", "plots"):
             for entry in stage.get(key, []):
                 for path in (entry if isinstance(entry, dict) else {entry: None}):
-                    out.add(_resolve(path, params).rstrip("/"))
+                    out.add(resolve_dvc_template(path, params).rstrip("/"))
     return out
 
 

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import pytest
 import yaml
+from conftest import resolve_dvc_template
 
 from pdc.eval import headline as H
 
@@ -300,21 +301,11 @@ def _params() -> dict:
     return yaml.safe_load((ROOT / "params.yaml").read_text())
 
 
-def _resolve(value: str, params: dict) -> str:
-    """A dvc.yaml path with its ${section.key} templates filled from the params."""
-    def lookup(m):
-        node = params
-        for part in m.group(1).split("."):
-            node = node[part]
-        return str(node)
-    return re.sub(r"\$\{([\w.]+)\}", lookup, value)
-
-
 def _entries(stage: dict, key: str, params: dict) -> list[str]:
     out = []
     for entry in stage.get(key, []):
         for path in (entry if isinstance(entry, dict) else {entry: None}):
-            out.append(_resolve(path, params))
+            out.append(resolve_dvc_template(path, params))
     return out
 
 
@@ -343,7 +334,7 @@ def test_every_metrics_file_has_its_details_output_beside_it():
         details = data_details.get(name) or str(H.details_path(path))
         assert details in outs, f"dvc.yaml: stage {name} does not declare {details} in outs"
         if name not in data_details:
-            assert details.removeprefix("metrics/") in _resolve(stage["cmd"], params).replace(
+            assert details.removeprefix("metrics/") in resolve_dvc_template(stage["cmd"], params).replace(
                 "{task}", re.search(r"eval_(\w+)", path)[1] if name == "evaluate" else ""), name
 
 
