@@ -64,10 +64,9 @@ def _columns01(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return col0, col1
 
 
-def _rot6d_h(c: np.ndarray, s: np.ndarray, q_w: np.ndarray) -> np.ndarray:
-    """rot6d(quat_in_heading(q_inv, q_w)) [N, B, 6]: the heading rotation applied to the
-    first two columns of each world orientation."""
-    col0, col1 = _columns01(q_w)
+def _rot6d_h(c: np.ndarray, s: np.ndarray, col0: np.ndarray, col1: np.ndarray) -> np.ndarray:
+    """[N, B, 6] the 6-D rotation of matrices with first columns col0, col1 [N, B, 3], turned
+    into the heading frames: rot6d(quat_in_heading(q_inv, q)) for ``_columns01(q)``."""
     return np.concatenate([_yaw(c, s, col0), _yaw(c, s, col1)], axis=-1)
 
 
@@ -79,7 +78,8 @@ def proprioception(body_pos_w, body_quat_w, body_vel_w, body_angvel_w, contact_f
     n = body_pos_w.shape[0]
     c, s = _heading_cos_sin(body_quat_w[:, 0])
     parts = [body_pos_w[:, 0, 2:3], _yaw(c, s, body_pos_w[:, 1:] - body_pos_w[:, :1]),
-             _rot6d_h(c, s, body_quat_w), _yaw(c, s, body_vel_w), _yaw(c, s, body_angvel_w),
+             _rot6d_h(c, s, *_columns01(body_quat_w)), _yaw(c, s, body_vel_w),
+             _yaw(c, s, body_angvel_w),
              contact_force]
     return np.concatenate([p.reshape(n, -1) for p in parts], axis=-1)
 
@@ -95,11 +95,10 @@ def imitation_goal(body_pos_w, body_quat_w, body_vel_w, body_angvel_w, ref_pos_w
     # columns are Rz(-h) applied to (D Rz(h))[:, j]: c D0 + s D1 and c D1 - s D0
     d0, d1 = _columns01(rot.quat_mul(ref_quat_w, rot.quat_conj(body_quat_w)))
     c3, s3 = c[..., None], s[..., None]  # [N, 1, 1] against the columns [N, B, 3]
-    col0, col1 = c3 * d0 + s3 * d1, c3 * d1 - s3 * d0
     parts = [_yaw(c, s, ref_pos_w - body_pos_w),
-             np.concatenate([_yaw(c, s, col0), _yaw(c, s, col1)], axis=-1),
+             _rot6d_h(c, s, c3 * d0 + s3 * d1, c3 * d1 - s3 * d0),
              _yaw(c, s, ref_vel_w - body_vel_w), _yaw(c, s, ref_angvel_w - body_angvel_w),
-             _yaw(c, s, ref_pos_w - body_pos_w[:, :1]), _rot6d_h(c, s, ref_quat_w)]
+             _yaw(c, s, ref_pos_w - body_pos_w[:, :1]), _rot6d_h(c, s, *_columns01(ref_quat_w))]
     return np.concatenate([p.reshape(n, -1) for p in parts], axis=-1)
 
 

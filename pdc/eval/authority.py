@@ -119,10 +119,11 @@ def rollout_authority(latent: LatentActions, lib: MotionLibrary, sigmas=(0.36, 1
                            sim, np.random.default_rng(seed))
         for sigma in sigmas:
             env.reset_to(np.arange(n), clips[group % len(clips)], np.zeros(n, dtype=np.int64))
+            state = sim.state()
             up = np.ones(n, dtype=bool)
             gains, wrists = [], {}
             for t in range(total_steps):
-                proprio = proprioception_of(sim.state())
+                proprio = proprioception_of(state)
                 z = (sigma * torch.randn((n, latent.latent_dim), generator=g)
                      if t < explore_steps else torch.zeros(n, latent.latent_dim))
                 actions = latent.actions(proprio, z)
@@ -131,10 +132,10 @@ def rollout_authority(latent: LatentActions, lib: MotionLibrary, sigmas=(0.36, 1
                     gains.append(float((actions - base).abs().mean()) / sigma)
                 sim.set_targets(env.actions_to_targets(actions.double().numpy()))
                 unstable = sim.step()
-                up &= ~unstable & (sim.state().body_pos[:, HEAD, 2] >= fall_head_height)
+                state = sim.state()  # one copy a step: the fall check, the wrists, next proprio
+                up &= ~unstable & (state.body_pos[:, HEAD, 2] >= fall_head_height)
                 if t + 1 == explore_steps:
-                    pos = sim.state().body_pos
-                    wrists = {side: pos[:, b] for side, b in WRISTS.items()}
+                    wrists = {side: state.body_pos[:, b] for side, b in WRISTS.items()}
             spread = {side: float(np.mean([
                 np.sqrt(((p[group == k] - p[group == k].mean(axis=0)) ** 2).sum(-1).mean())
                 for k in range(starts)])) for side, p in wrists.items()}

@@ -99,10 +99,15 @@ def _numbers(obj, prefix: str, where: str) -> int:
                      "a metrics file holds numbers only: move it to the details file")
 
 
-def count_numbers(headline: dict, path: str | Path = "<headline>") -> int:
+def _require_dict(headline, path: str | Path) -> None:
     if not isinstance(headline, dict):
         raise ValueError(f"{path}: headline metrics must be a dict, not "
                          f"{type(headline).__name__}")
+
+
+def count_numbers(headline: dict, path: str | Path = "<headline>") -> int:
+    """How many numbers ``headline`` holds (ValueError at anything that is not a number)."""
+    _require_dict(headline, path)
     return _numbers(headline, "", str(path))
 
 
@@ -111,9 +116,7 @@ def check_headline(headline: dict, path: str | Path = "<headline>", per_model: b
     """``headline`` if it is a valid headline (see the module's doc), else ValueError naming
     ``path`` and the offending key. ``per_model``: every top-level value is one model's block,
     each held to ``limit`` (the ``evaluate`` stage's files)."""
-    if not isinstance(headline, dict):
-        raise ValueError(f"{path}: headline metrics must be a dict, not "
-                         f"{type(headline).__name__}")
+    _require_dict(headline, path)
     blocks = headline.items() if per_model else [("", headline)]
     for name, block in blocks:
         if per_model and not isinstance(block, dict):
@@ -151,6 +154,14 @@ def write_headline(path: str | Path, headline: dict, per_model: bool = False) ->
     return write_json(path, headline)
 
 
+def write_metrics(metrics: str | Path, details: dict, headline: dict,
+                  details_file: str | Path | None = None) -> None:
+    """A training stage's two files: ``details`` (every figure) at ``details_file`` (default:
+    ``details_path(metrics)``), then the checked ``headline`` at ``metrics``."""
+    write_json(details_file or details_path(metrics), details)
+    write_headline(metrics, headline)
+
+
 # -- picking ------------------------------------------------------------------------------------
 def pick(d: dict | None, keys: Iterable[str]) -> dict:
     """The ``keys`` of ``d`` that it has (numbers or None), in that order."""
@@ -162,27 +173,37 @@ def compute(m: dict) -> dict:
     return pick(m, COMPUTE)
 
 
+def _with_untrained(m: dict, keys: tuple[str, ...]) -> dict:
+    """``keys`` of ``m``, the same of ``m["untrained"]`` beside them, compute."""
+    out = pick(m, keys)
+    if m.get("untrained"):
+        out["untrained"] = pick(m["untrained"], keys)
+    return {**out, **compute(m)}
+
+
+def _standing(st: dict | None) -> dict:
+    """``{"standing": ...}``: the standing check's prior figures and its ratio to uniform
+    random actions (``pdc.eval.standing.standing_comparison``); ``{}`` without them."""
+    st = st or {}
+    standing = {}
+    if st.get("prior"):
+        standing["prior"] = pick(st["prior"], ("mean_steps", "still_up_frac"))
+    standing.update(pick(st, ("prior_over_uniform",)))
+    return {"standing": standing} if standing else {}
+
+
 # -- the training and data stages ---------------------------------------------------------------
 def imitator_headline(m: dict) -> dict:
     """``train_imitator``: PHC's five metrics, the untrained policy's beside them, compute."""
-    out = pick(m, IMITATION)
-    if m.get("untrained"):
-        out["untrained"] = pick(m["untrained"], IMITATION)
-    return {**out, **compute(m)}
+    return _with_untrained(m, IMITATION)
 
 
 def prior_headline(m: dict) -> dict:
     """``distill_prior``: the student's imitation metrics, its gaps to the teacher, the
     standing check's prior figures and ratio to uniform random actions, the closed-loop
     authority per latent scale (wrist spread, upright share), compute."""
-    out = {**pick(m, IMITATION), **pick(m, ("success_gap", "mpjpe_gap_mm"))}
-    st = m.get("standing") or {}
-    standing = {}
-    if st.get("prior"):
-        standing["prior"] = pick(st["prior"], ("mean_steps", "still_up_frac"))
-    standing.update(pick(st, ("prior_over_uniform",)))
-    if standing:
-        out["standing"] = standing
+    out = {**pick(m, IMITATION), **pick(m, ("success_gap", "mpjpe_gap_mm")),
+           **_standing(m.get("standing"))}
     authority = {k: {"wrist_spread_m": v["wrist_spread_m"], "upright_frac": v["upright_frac"]}
                  for k, v in (m.get("authority") or {}).items()
                  if isinstance(v, dict) and "wrist_spread_m" in v}
@@ -194,10 +215,7 @@ def prior_headline(m: dict) -> dict:
 def tabletop_headline(m: dict) -> dict:
     """``train_oracle`` / ``train_tabletop``: Succ, E_pos, the pick-up rate and the pre-grasp
     distance, the untrained policy's beside them, compute."""
-    out = pick(m, TABLETOP)
-    if m.get("untrained"):
-        out["untrained"] = pick(m["untrained"], TABLETOP)
-    return {**out, **compute(m)}
+    return _with_untrained(m, TABLETOP)
 
 
 def _kitchen_splits(splits: dict) -> dict:
@@ -254,12 +272,7 @@ def eval_imitation_headline(m: dict) -> dict:
 
 
 def eval_prior_headline(m: dict) -> dict:
-    st = m.get("standing") or {}
-    standing = {}
-    if st.get("prior"):
-        standing["prior"] = pick(st["prior"], ("mean_steps", "still_up_frac"))
-    standing.update(pick(st, ("prior_over_uniform",)))
-    return {**({"standing": standing} if standing else {}), **_samples(m)}
+    return {**_standing(m.get("standing")), **_samples(m)}
 
 
 def eval_tabletop_headline(m: dict) -> dict:

@@ -12,12 +12,11 @@ key) trains in its own folders, beside the mini run's and never in them:
 Then every kept checkpoint is evaluated (the stage's own evaluation), and two files are written:
 
     docs/results/<name>_cpu.json   the final metrics, the untrained figures, samples, training
-                                   hours and seconds (the history's collection + update time), cores, the
-                                   command, the git revision (and the one the run started
-                                   at), the overrides, every
-                                   checkpoint's figures and the first checkpoint that meets
-                                   the stage's target (imitator: success >= 0.95, E_mpjpe <=
-                                   40 mm)
+                                   hours and seconds (the history's collection + update
+                                   time), cores, the command, the git revision (and the one
+                                   the run started at), the overrides, every checkpoint's
+                                   figures and the first checkpoint that meets the stage's
+                                   target (imitator: success >= 0.95, E_mpjpe <= 40 mm)
     docs/img/<name>_cpu_run.png    success and E_mpjpe against samples and against wall-clock
 
 Killed, it resumes from its newest checkpoint; finished, it only re-evaluates and rewrites the two

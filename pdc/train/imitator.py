@@ -23,7 +23,7 @@ import torch
 
 from pdc.data.motionlib import MotionLibrary
 from pdc.envs.imitation import ImitationConfig, ImitationEnv
-from pdc.eval.headline import details_path, imitator_headline, write_headline
+from pdc.eval.headline import imitator_headline, write_metrics
 from pdc.eval.imitation import evaluate_imitation
 from pdc.humanoid.builder import HumanoidConfig, build_model
 from pdc.io import write_json
@@ -69,10 +69,6 @@ class ImitatorPaths:
     metrics: Path  # the headline (DVC metrics: pdc.eval.headline)
     plots: Path  # training curve CSV (DVC plots)
     details: Path | None = None  # every figure; default: beside metrics, <name>_details.json
-
-    @property
-    def details_file(self) -> Path:
-        return self.details or details_path(self.metrics)
 
 
 def make_env(cfg: TrainImitatorConfig, library: MotionLibrary) -> ImitationEnv:
@@ -140,8 +136,7 @@ def train_imitator(cfg: TrainImitatorConfig, paths: ImitatorPaths) -> dict | Non
                "iterations": runner.iteration, "samples": runner.samples,
                "train_seconds_this_run": round(train_seconds, 1),
                "unstable_resets": env.sim.num_unstable, "exploration_sigma_rad": noise}
-    write_json(paths.details_file, metrics)
-    write_headline(paths.metrics, imitator_headline(metrics))
+    write_metrics(paths.metrics, metrics, imitator_headline(metrics), paths.details)
     save_model(paths.model_dir, policy, resolved, metrics)
     write_json(paths.model_dir / "eval_per_clip.json", result["per_clip"])
     copy_history(paths.checkpoints / "history.csv", paths.plots)

@@ -29,7 +29,7 @@ from pdc.envs.kitchen_scene import build_kitchen_scene
 from pdc.envs.latent import LatentActions
 from pdc.envs.multi_scene import MultiSceneEnv
 from pdc.envs.tabletop_visual import VisualTabletopEnv
-from pdc.eval.headline import kitchen_headline, write_headline
+from pdc.eval.headline import kitchen_headline, write_metrics
 from pdc.eval.kitchen import SPLITS, evaluate_kitchen
 from pdc.io import write_json
 from pdc.models.visual import VisualActorCritic
@@ -223,8 +223,7 @@ def train_kitchen(cfg: TrainKitchenConfig, inputs: KitchenPaths, out: OutputPath
                "modality": modality, "image_size": size, "iterations": runner.iteration,
                "samples": runner.samples, "train_seconds_this_run": round(train_seconds, 1),
                "unstable_resets": unstable}
-    write_json(out.details_file, metrics)
-    write_headline(out.metrics, kitchen_headline(metrics))
+    write_metrics(out.metrics, metrics, kitchen_headline(metrics), out.details)
     train = splits["train_scenes"]["train_objects"]
     save_policy(out.model_dir, policy, resolved,
                 f"# kitchen policy ({modality}, {size} px), warm-started from "

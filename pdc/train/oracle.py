@@ -25,7 +25,7 @@ from pdc.data.motionlib import MotionLibrary
 from pdc.envs.latent import LatentActions
 from pdc.envs.tabletop import TabletopConfig, TabletopEnv
 from pdc.envs.tabletop_scene import build_tabletop_scene
-from pdc.eval.headline import details_path, tabletop_headline, write_headline
+from pdc.eval.headline import tabletop_headline, write_metrics
 from pdc.eval.tabletop import evaluate_tabletop
 from pdc.io import write_json
 from pdc.models.mlp import MLPActorCritic
@@ -111,10 +111,6 @@ class OutputPaths:
     metrics: Path  # the headline (DVC metrics: pdc.eval.headline)
     plots: Path  # training curve CSV (DVC plots)
     details: Path | None = None  # every figure; default: beside metrics, <name>_details.json
-
-    @property
-    def details_file(self) -> Path:
-        return self.details or details_path(self.metrics)
 
 
 def make_tabletop_env(env_cfg: TabletopConfig, num_envs: int, substeps: int, num_threads: int,
@@ -215,8 +211,7 @@ def write_outputs(out: OutputPaths, policy, resolved: dict, metrics: dict, episo
     """A tabletop stage's outputs: the details (``metrics``) and the headline metrics
     (``pdc.eval.headline.tabletop_headline``), the model folder (``readme_head`` then the
     evaluation lines of its README), the evaluation episodes and the training curve."""
-    write_json(out.details_file, metrics)
-    write_headline(out.metrics, tabletop_headline(metrics))
+    write_metrics(out.metrics, metrics, tabletop_headline(metrics), out.details)
     save_policy(out.model_dir, policy, resolved, readme_head +
                 "- `eval_episodes.json`: every evaluation episode (deterministic policy, fixed "
                 "seed).\n"

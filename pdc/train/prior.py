@@ -40,7 +40,7 @@ from pdc.envs.reference_noise import (ReferenceFK, arm_dofs, perturbed_reference
                                       smooth_offsets)
 from pdc.envs.latent import LatentActions, split_imitation_obs
 from pdc.eval.authority import AuthorityConfig, rollout_authority
-from pdc.eval.headline import details_path, prior_headline, write_headline
+from pdc.eval.headline import prior_headline, write_metrics
 from pdc.eval.imitation import evaluate_imitation
 from pdc.eval.standing import (StandingConfig, standing_comparison, standing_starts,  # noqa: F401
                                steps_until_fall)
@@ -114,10 +114,6 @@ class PriorPaths:
     metrics: Path  # the headline (DVC metrics: pdc.eval.headline)
     plots: Path  # training curve CSV (DVC plots)
     details: Path | None = None  # every figure; default: beside metrics, <name>_details.json
-
-    @property
-    def details_file(self) -> Path:
-        return self.details or details_path(self.metrics)
 
 
 # -- the loss -----------------------------------------------------------------------------------
@@ -422,8 +418,7 @@ def distill_prior(cfg: DistillPriorConfig, paths: PriorPaths) -> dict | None:
                "iterations": trainer.iteration, "samples": trainer.samples,
                "train_seconds_this_run": round(train_seconds, 1),
                "unstable_resets": env.sim.num_unstable}
-    write_json(paths.details_file, metrics)
-    write_headline(paths.metrics, prior_headline(metrics))
+    write_metrics(paths.metrics, metrics, prior_headline(metrics), paths.details)
     (paths.model_dir / "revision.txt").write_text(resolved["revision"] + "\n")
     write_json(paths.model_dir / "eval_per_clip.json", student["per_clip"])
     _write_readme(paths.model_dir, metrics)
