@@ -151,7 +151,9 @@ stages:
       - metrics/phc_x_details.json:   # every figure of the evaluation
           cache: false
     metrics:
-      - metrics/phc_x.json:           # the headline (pdc.eval.headline)
+      - metrics/phc_x.json:           # the headline rows (pdc.eval.headline)
+          cache: false
+      - metrics/phc_x_untrained.json:
           cache: false
     plots:
       - metrics/phc_x_train.csv:
@@ -215,7 +217,7 @@ stages:
       - metrics/pulse_x_details.json:   # every figure of the evaluation
           cache: false
     metrics:
-      - metrics/pulse_x.json:           # the headline (pdc.eval.headline)
+      - metrics/pulse_x.json:           # the headline row (pdc.eval.headline)
           cache: false
     plots:
       - metrics/pulse_x_train.csv:
@@ -288,7 +290,9 @@ stages:
       - metrics/tabletop_state_details.json:   # every figure of the evaluation
           cache: false
     metrics:
-      - metrics/tabletop_state.json:           # the headline (pdc.eval.headline)
+      - metrics/tabletop_state.json:           # the headline rows (pdc.eval.headline)
+          cache: false
+      - metrics/tabletop_state_untrained.json:
           cache: false
     plots:
       - metrics/tabletop_state_train.csv:
@@ -365,7 +369,9 @@ stages:
       - metrics/tabletop_${train_tabletop.model.modality}_details.json:   # every figure
           cache: false
     metrics:
-      - metrics/tabletop_${train_tabletop.model.modality}.json:           # the headline
+      - metrics/tabletop_${train_tabletop.model.modality}.json:           # the headline rows
+          cache: false
+      - metrics/tabletop_${train_tabletop.model.modality}_untrained.json:
           cache: false
     plots:
       - metrics/tabletop_${train_tabletop.model.modality}_train.csv:
@@ -438,7 +444,14 @@ stages:
       - metrics/kitchen_details.json:   # every figure of the evaluation
           cache: false
     metrics:
-      - metrics/kitchen.json:           # the headline (pdc.eval.headline)
+      # the headline rows (pdc.eval.headline): <scenes>_<objects> splits
+      - metrics/kitchen_train_train.json:
+          cache: false
+      - metrics/kitchen_train_test.json:
+          cache: false
+      - metrics/kitchen_test_train.json:
+          cache: false
+      - metrics/kitchen_test_test.json:
           cache: false
     plots:
       - metrics/kitchen_train.csv:
@@ -480,16 +493,16 @@ stages:
       - models/pulse_x
       - models/tabletop_state
       - models/tabletop_${train_tabletop.model.modality}
-      - metrics/phc_x.json
+      - metrics/phc_x_details.json
       - metrics/phc_x_train.csv
-      - metrics/pulse_x.json
+      - metrics/pulse_x_details.json
       - metrics/pulse_x_train.csv
-      - metrics/tabletop_state.json
+      - metrics/tabletop_state_details.json
       - metrics/tabletop_state_train.csv
-      - metrics/tabletop_${train_tabletop.model.modality}.json
+      - metrics/tabletop_${train_tabletop.model.modality}_details.json
       - metrics/tabletop_${train_tabletop.model.modality}_train.csv
       - models/kitchen
-      - metrics/kitchen.json
+      - metrics/kitchen_details.json
       - metrics/kitchen_train.csv
     params:
       - evaluate
@@ -504,14 +517,26 @@ stages:
           cache: false
       - metrics/eval_kitchen_details.json:
           cache: false
-    metrics:   # the headline of each task, per model (pdc.eval.headline)
+    metrics:   # the headline rows of each task (pdc.eval.headline)
       - metrics/eval_imitation.json:
           cache: false
       - metrics/eval_prior.json:
           cache: false
-      - metrics/eval_tabletop.json:
+      - metrics/eval_tabletop_state_train.json:
           cache: false
-      - metrics/eval_kitchen.json:
+      - metrics/eval_tabletop_state_test.json:
+          cache: false
+      - metrics/eval_tabletop_${train_tabletop.model.modality}_train.json:
+          cache: false
+      - metrics/eval_tabletop_${train_tabletop.model.modality}_test.json:
+          cache: false
+      - metrics/eval_kitchen_train_train.json:
+          cache: false
+      - metrics/eval_kitchen_train_test.json:
+          cache: false
+      - metrics/eval_kitchen_test_train.json:
+          cache: false
+      - metrics/eval_kitchen_test_test.json:
           cache: false
 
 # Training curves (`dvc plots show`): success and reward against samples for each training stage.

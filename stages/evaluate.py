@@ -7,8 +7,8 @@ policies, and any other registered task) with deterministic actions on fixed see
                                --params params.yaml]
 
 Writes metrics/eval_<task>_details.json (--details, with {task}: every figure, what the
-report reads), metrics/eval_<task>.json (--metrics: the headline numbers per model, DVC
-metrics, ``pdc.eval.headline``), reports/report.md (the paper's tables beside ours),
+report reads), the headline rows beside metrics/eval_<task>.json (--metrics: one file per
+model and split, DVC metrics, ``pdc.eval.headline``), reports/report.md (the paper's tables beside ours),
 reports/videos/<model>.mp4 and reports/logs/<model>.mcap (docs/evaluation.md). Params: the
 ``evaluate`` section.
 """

@@ -16,7 +16,7 @@ import sys
 
 from pdc.config import load_section
 from pdc.data.pregrasp_build import ExtractPregraspsConfig, PregraspError, extract_pregrasps
-from pdc.eval.headline import pregrasps_headline, write_headline
+from pdc.eval.headline import pregrasps_headline, write_rows
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -43,7 +43,7 @@ def main(argv: list[str] | None = None) -> int:
     except PregraspError as exc:
         print(f"extract_pregrasps: {exc}", file=sys.stderr)
         return 1
-    write_headline(args.metrics, pregrasps_headline(stats))
+    write_rows(args.metrics, pregrasps_headline(stats))
     run = stats["run"]
     hits = sum(r["cache_hit"] for r in run["objects"].values())
     use = stats["hand_use"]["all"]

@@ -16,7 +16,7 @@ import sys
 from pdc.config import load_section
 from pdc.data.build_library import RetargetError, build_motion_library
 from pdc.data.retarget import RetargetConfig
-from pdc.eval.headline import motions_headline, write_headline
+from pdc.eval.headline import motions_headline, write_rows
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -41,7 +41,7 @@ def main(argv: list[str] | None = None) -> int:
     except RetargetError as exc:
         print(f"retarget: {exc}", file=sys.stderr)
         return 1
-    write_headline(args.metrics, motions_headline(stats))
+    write_rows(args.metrics, motions_headline(stats))
     print(f"retarget: kept {stats['clips_kept']} of {stats['clips_read']} clips, "
           f"{stats['frames']} frames ({stats['hours'] * 60:.1f} min); dropped {stats['dropped']}")
     return 0

@@ -18,7 +18,7 @@ import sys
 from pathlib import Path
 
 from pdc.config import load_section
-from pdc.eval.headline import kitchens_headline, write_headline
+from pdc.eval.headline import kitchens_headline, write_rows
 from pdc.scenes.build import synth_kitchens
 from pdc.scenes.config import SynthKitchensConfig
 
@@ -34,7 +34,7 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(message)s")
     cfg = load_section(SynthKitchensConfig, "synth_kitchens", args.params)
     stats = synth_kitchens(cfg, Path(args.out))
-    write_headline(args.metrics, kitchens_headline(stats))
+    write_rows(args.metrics, kitchens_headline(stats))
     print(f"synth_kitchens: {stats['scenes']} scenes ({stats['train']} train, "
           f"{stats['test']} test), {stats['seconds_per_scene']} s per scene, "
           f"{stats['seconds_total']} s total, {len(stats['retries'])} retries, "

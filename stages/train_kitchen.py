@@ -40,7 +40,8 @@ def main(argv: list[str] | None = None) -> int:
                         help="checkpoints, TensorBoard events and history (kept across runs)")
     parser.add_argument("--out", default="models/kitchen", help="model folder")
     parser.add_argument("--metrics", default="metrics/kitchen.json",
-                        help="the headline metrics (DVC metrics; pdc.eval.headline)")
+                        help="the headline metrics' base path: one row file per split, "
+                        "<name>_<scenes>_<objects>.json (DVC metrics; pdc.eval.headline)")
     parser.add_argument("--details", help="every figure of the evaluation (default: beside "
                         "--metrics, <name>_details.json)")
     parser.add_argument("--plots", default="metrics/kitchen_train.csv")

@@ -186,11 +186,13 @@ def test_stage_writes_model_metrics_and_standing_figures(teacher, mini_library, 
         a = m["authority"][key]
         assert set(a["wrist_spread_m"]) == {"L", "R"} and min(a["wrist_spread_m"].values()) > 0
         assert 0.0 <= a["upright_frac"] <= 1.0 and a["action_change_per_z"] > 0
-    headline = json.loads((tmp_path / "metrics.json").read_text())
-    assert set(headline["authority"]) == {"s0.36", "s1"}
+    headline = json.loads((tmp_path / "metrics.json").read_text())  # the task sigma's authority
+    task = m["authority"]["s0.36"]
+    assert (headline["wrist"], headline["upright"]) == rounded(
+        (min(task["wrist_spread_m"].values()), task["upright_frac"]))
     # the details file is what the stage returns; the metrics file its headline
     assert json.loads((tmp_path / "metrics_details.json").read_text()) == json.loads(json.dumps(m))
-    assert json.loads((tmp_path / "metrics.json").read_text()) == rounded(prior_headline(m))
+    assert json.loads((tmp_path / "metrics.json").read_text()) == rounded(prior_headline(m)[""])
     for name in ("pulse.pt", "config.json", "revision.txt", "eval_per_clip.json", "README.md"):
         assert (model / name).is_file(), name
     latent = LatentActions.load(model)
@@ -223,7 +225,7 @@ def test_killed_distillation_resumes_from_its_last_checkpoint(teacher, mini_libr
     out, _ = proc.communicate(timeout=300)
     assert proc.returncode == 0, out
     assert f"resumed from {ckpt / f'ckpt_{done:06d}.pt'}" in out
-    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    metrics = json.loads((tmp_path / "metrics_details.json").read_text())
     assert metrics["iterations"] == iterations and metrics["samples"] == iterations * 16 * 8
     history = [int(r["iteration"]) for r in csv.DictReader((ckpt / "history.csv").open())]
     assert history == list(range(1, iterations + 1))  # no iteration lost or repeated

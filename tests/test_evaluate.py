@@ -425,7 +425,7 @@ def test_the_report_sums_the_compute_in_all():
 
 
 def test_training_compute_sums_the_curve(tmp_path):
-    (tmp_path / "m.json").write_text(json.dumps({"samples": 512, "iterations": 2}))
+    (tmp_path / "m_details.json").write_text(json.dumps({"samples": 512, "iterations": 2}))
     (tmp_path / "m_train.csv").write_text("iteration,samples,perf/collect_s,perf/update_s\n"
                                           "1,256,1000.0,800.0\n2,512,1000.0,800.0\n")
     assert training_compute("m", tmp_path) == {"samples": 512, "iterations": 2, "hours": 1.0}
@@ -465,7 +465,7 @@ def test_stage_writes_every_declared_metrics_file_and_the_report(tmp_path):
     from pdc.eval.stage import EvaluatePaths, evaluate_all
     (tmp_path / "models" / "toy").mkdir(parents=True)
     register(EvalTask("toy", lambda models: [models / "toy"],
-                      lambda folder, ctx: {"score": 1.0, "seed": ctx.cfg.seed}))
+                      lambda folder, ctx: {"succ": 1.0, "seed": ctx.cfg.seed}))
     try:
         ctx = EvalContext(cfg=EvaluateConfig(tasks=("toy", "kitchen"), seed=5),
                           models=tmp_path / "models", train_metrics=tmp_path)
@@ -478,12 +478,13 @@ def test_stage_writes_every_declared_metrics_file_and_the_report(tmp_path):
     assert toy["models"]["toy"]["compute"] == {"samples": None, "iterations": None, "hours": None}
     assert json.loads((tmp_path / "eval_kitchen_details.json").read_text())["status"] == "not run"
     # the DVC metrics: the headline numbers only (no seed, no timing), empty when not run
-    assert json.loads((tmp_path / "eval_toy.json").read_text()) == {"toy": {"score": 1.0}}
+    assert json.loads((tmp_path / "eval_toy_toy.json").read_text()) == {"succ": 1.0}
     assert json.loads((tmp_path / "eval_kitchen.json").read_text()) == {}
     assert out["kitchen"]["status"] == "not run"
     assert set(out) == {"toy", "kitchen"}
     assert sorted(p.name for p in tmp_path.glob("eval_*.json")) == [
-        "eval_kitchen.json", "eval_kitchen_details.json", "eval_toy.json", "eval_toy_details.json"]
+        "eval_kitchen.json", "eval_kitchen_details.json", "eval_toy_details.json",
+        "eval_toy_toy.json"]
     # the report reads the metrics files back: the kitchen's reason, the tasks not evaluated
     # named by their missing file
     report = (tmp_path / "reports" / "report.md").read_text()

@@ -354,11 +354,13 @@ def test_stage_warm_starts_trains_resumes_after_a_kill(paths, tmp_path):
     proc = start_stage("train_kitchen.py", tmp_path, **flags)
     out, _ = proc.communicate(timeout=300)
     assert proc.returncode == 0, out
-    headline = json.loads((tmp_path / "m.json").read_text())
-    assert headline["iterations"] == left + 1 and headline["samples"] == (left + 1) * 4 * 2
     m = json.loads((tmp_path / "m_details.json").read_text())  # every figure
-    assert m["iterations"] == left + 1
-    assert set(headline["train_scenes"]) == {"train_objects", "test_objects", "succ_drawer"}
+    assert m["iterations"] == left + 1 and m["samples"] == (left + 1) * 4 * 2
+    assert not (tmp_path / "m.json").exists()  # one row file per scenes x objects split
+    for split in ("train_train", "train_test", "test_train", "test_test"):
+        row = json.loads((tmp_path / f"m_{split}.json").read_text())
+        assert set(row) == {"search", "grasp", "traj", "e_pos", "drawer", "samples"}, split
+        assert row["samples"] == m["samples"], split
     # every split is evaluated (the mini objects have test pre-grasps, the index a test
     # kitchen): eval_envs_per_scene 1 x 1 round per scene, so 2 in the train kitchens, 1 in
     # the test one (one env per kitchen: its first row, an object task)

@@ -11,7 +11,10 @@ has run).
 from __future__ import annotations
 
 import json
+import os
 import re
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -21,43 +24,40 @@ from conftest import resolve_dvc_template
 from pdc.eval import headline as H
 
 ROOT = Path(__file__).resolve().parents[1]
+PAGE = {"width": 200, "lines": 40}  # a terminal page: what `dvc metrics show` must fit
 
 
 # -- the checker --------------------------------------------------------------------------------
-def test_a_good_headline_passes_and_is_counted():
-    good = {"success_rate": 0.5, "mpjpe_mm": 31.2, "epos_mm": None, "samples": 1024,
-            "untrained": {"success_rate": 0.1, "mpjpe_mm": 50.0}}
+def test_a_good_row_passes():
+    good = {"succ": 0.5, "mpjpe": 31.2, "e_pos": None, "samples": 1024}
     assert H.check_headline(good, "m.json") is good
-    assert H.count_numbers(good) == 6
     assert H.check_headline({}, "m.json") == {}
 
 
+def test_the_vocabulary_is_small_and_short():
+    """17 short column names: the whole pipeline's ``dvc metrics show`` stays a page wide."""
+    assert len(H.COLUMNS) <= H.MAX_NUMBERS
+    assert all(len(k) <= 9 and re.fullmatch(r"[a-z_]+", k) for k in H.COLUMNS), H.COLUMNS
+    named = {*H.IMITATION.values(), *H.TABLETOP.values(), *H.KITCHEN.values()}
+    assert named <= set(H.COLUMNS)
+
+
 def test_too_many_numbers_fail_naming_the_file():
-    big = {f"m{i}": float(i) for i in range(H.MAX_NUMBERS + 1)}
-    with pytest.raises(ValueError, match=r"metrics/x\.json: the file holds 21 headline numbers"):
-        H.check_headline(big, "metrics/x.json")
-    H.check_headline({f"m{i}": 1 for i in range(H.MAX_NUMBERS)}, "metrics/x.json")  # at the limit
-    nested = {"a": {f"m{i}": 1 for i in range(12)}, "b": {f"m{i}": 1 for i in range(12)}}
-    with pytest.raises(ValueError, match="24 headline numbers"):
-        H.check_headline(nested, "metrics/x.json")
+    with pytest.raises(ValueError, match=r"metrics/x\.json: the file holds 3 headline numbers"):
+        H.check_headline({"succ": 1, "mpjpe": 2, "vel": 3}, "metrics/x.json", limit=2)
 
 
-def test_per_model_files_hold_the_limit_per_model():
-    block = {f"m{i}": 1.0 for i in range(15)}
-    H.check_headline({"tabletop_state": block, "tabletop_rgb": block}, "e.json", per_model=True)
-    with pytest.raises(ValueError, match="model 'tabletop_rgb' holds 21"):
-        H.check_headline({"tabletop_state": block, "tabletop_rgb": {**block, **{
-            f"n{i}": 1.0 for i in range(6)}}}, "e.json", per_model=True)
-    with pytest.raises(ValueError, match="should be a model's block"):
-        H.check_headline({"score": 1.0}, "e.json", per_model=True)
+def test_nesting_and_unknown_keys_fail_naming_the_key():
+    with pytest.raises(ValueError, match="key 'untrained' holds a nested dict.*own file"):
+        H.check_headline({"succ": 0.5, "untrained": {"succ": 0.1}}, "m.json")
+    with pytest.raises(ValueError, match="key 'success_rate' is not one of the shared columns"):
+        H.check_headline({"success_rate": 0.5}, "m.json")
 
 
 @pytest.mark.parametrize("bad, key", [
-    ({"success_rate": 0.5, "modality": "stereo"}, "modality"),            # a string
-    ({"episodes": [1, 2]}, "episodes"),                                   # a list
-    ({"untrained": {"frame_size": [536, 160]}}, "untrained.frame_size"),  # nested list
-    ({"success": True}, "success"),                                       # a boolean
-    ({"per_clip": {"clip": {"video": "reports/videos/x.mp4"}}}, "per_clip.clip.video"),
+    ({"succ": "0.5"}, "succ"),          # a string
+    ({"samples": [1, 2]}, "samples"),   # a list
+    ({"succ": True}, "succ"),           # a boolean
 ])
 def test_strings_lists_and_booleans_fail_naming_the_key(bad, key):
     with pytest.raises(ValueError, match=re.escape(f"m.json: headline metrics key '{key}'")):
@@ -68,37 +68,45 @@ def test_strings_lists_and_booleans_fail_naming_the_key(bad, key):
                                  "seconds_per_scene", "collect_s", "wall_time", "update_time",
                                  "duration", "fps"])
 def test_a_key_that_looks_like_a_timing_fails(key):
-    with pytest.raises(ValueError, match=f"key '(compute\\.)?{key}' names a timing"):
-        H.check_headline({"compute": {key: 1.0}} if key == "hours" else {key: 1.0}, "m.json")
+    with pytest.raises(ValueError, match=f"key '{key}' names a timing"):
+        H.check_headline({key: 1.0}, "m.json")
 
 
-def test_a_seed_fails_and_result_words_pass():
+def test_a_seed_fails():
     with pytest.raises(ValueError, match="key 'seed' names a seed"):
         H.check_headline({"seed": 1}, "m.json")
-    # words that merely contain timing letters are results
-    H.check_headline({"samples": 1, "mean_steps": 2.0, "succ_search": 0.1, "e_pos_mm": 1.0,
-                      "min_pregrasp_distance_m": 0.3, "still_up_frac": 1.0, "drawers": 3,
-                      "success_rate": 0.2, "acc_mm_per_frame2": 1.0}, "m.json")
 
 
 def test_write_headline_checks_rounds_and_writes(tmp_path):
-    path = H.write_headline(tmp_path / "m.json", {"mpjpe_mm": 36.163894233292986,
-                                                  "success_gap": 0.35000000000000003,
-                                                  "samples": 153600, "epos_mm": None})
-    assert json.loads(path.read_text()) == {"mpjpe_mm": 36.16, "success_gap": 0.35,
-                                            "samples": 153600, "epos_mm": None}
+    path = H.write_headline(tmp_path / "m.json", {"mpjpe": 36.163894233292986,
+                                                  "succ": 0.35000000000000003,
+                                                  "samples": 153600, "e_pos": None})
+    assert json.loads(path.read_text()) == {"mpjpe": 36.16, "succ": 0.35, "samples": 153600,
+                                            "e_pos": None}
     with pytest.raises(ValueError, match="names a timing"):
         H.write_headline(tmp_path / "bad.json", {"train_seconds_this_run": 3.0})
     assert not (tmp_path / "bad.json").exists()
     import numpy as np  # numpy scalars are written as JSON numbers, NaN as null
     path = H.write_headline(tmp_path / "np.json", {"samples": np.int64(7),
-                                                   "epos_mm": np.float64("nan"),
-                                                   "success_rate": np.float32(0.25)})
-    assert json.loads(path.read_text()) == {"samples": 7, "epos_mm": None, "success_rate": 0.25}
+                                                   "e_pos": np.float64("nan"),
+                                                   "succ": np.float32(0.25)})
+    assert json.loads(path.read_text()) == {"samples": 7, "e_pos": None, "succ": 0.25}
 
 
-def test_details_paths_lie_beside_the_metrics():
+def test_write_rows_writes_one_file_per_row_or_none(tmp_path):
+    m = tmp_path / "phc_x.json"
+    paths = H.write_rows(m, {"": {"succ": 0.5}, "untrained": {"succ": 0.1}})
+    assert paths == [m, tmp_path / "phc_x_untrained.json"]
+    assert json.loads(paths[1].read_text()) == {"succ": 0.1}
+    with pytest.raises(ValueError, match="phc_x_untrained.json: headline metrics key 'x'"):
+        H.write_rows(m, {"": {"succ": 0.9}, "untrained": {"x": 1}})
+    assert json.loads(m.read_text()) == {"succ": 0.5}  # nothing written: the old files stay
+
+
+def test_details_and_row_paths_lie_beside_the_metrics():
     assert H.details_path("metrics/phc_x.json") == Path("metrics/phc_x_details.json")
+    assert H.row_path("metrics/phc_x.json", "") == Path("metrics/phc_x.json")
+    assert H.row_path("metrics/kitchen.json", "test_train") == Path("metrics/kitchen_test_train.json")
     assert H.details_path(Path("models/phc_x_cpu/metrics.json")) == \
         Path("models/phc_x_cpu/metrics_details.json")
     assert H.details_pattern("metrics/eval_{task}.json") == "metrics/eval_{task}_details.json"
@@ -112,7 +120,7 @@ IMITATION = {"success_rate": 0.4, "mpjpe_mm": 36.1638942, "g_mpjpe_mm": 73.9596,
 def _tabletop_summary(episodes: int = 16) -> dict:
     return {"episodes": episodes, "episodes_both": 0, "episodes_left": 12, "episodes_right": 4,
             "epos_mm": None, "min_pregrasp_distance_m": 0.56, "pick_rate": 0.0,
-            "pregrasp_distance_m": 0.65, "success_both": None, "success_left": 0.0,
+            "pregrasp_distance_m": 0.65, "pregrasp_distance_median_m": 0.6512, "success_both": None, "success_left": 0.0,
             "success_rate": 0.0, "success_right": 0.0,
             "per_object": {o: {"episodes": 4, "epos_mm": None, "success_rate": 0.0}
                            for o in ("cubesmall", "cylindermedium", "torusmedium", "mug")}}
@@ -145,6 +153,11 @@ STANDING = {"episodes": 16, "fall_head_height": 0.9, "num_steps": 150,
             "prior_over_uniform": 7.0912, "random_sigma": 0.3,
             "random_normal": {"mean_steps": 32.6, "still_up_frac": 0.0},
             "random_uniform": {"mean_steps": 20.6, "still_up_frac": 0.0}}
+AUTHORITY = {"explore_s": 1.0, "rollouts": 8, "starts": 2, "total_s": 5.0,
+             "s0.36": {"action_change_per_z": 0.0069, "upright_frac": 1.0,
+                       "wrist_spread_m": {"L": 0.004154, "R": 0.002209}},
+             "s1": {"action_change_per_z": 0.007, "upright_frac": 0.5,
+                    "wrist_spread_m": {"L": 0.05167, "R": 0.02915}}}
 TRAIN_EXTRA = {"iterations": 150, "samples": 153600, "train_seconds_this_run": 199.9,
                "unstable_resets": 0}
 
@@ -157,7 +170,8 @@ def _stage_details() -> dict:
             "exploration_sigma_rad": {"max": 0.0314, "median": 0.022, "min": 0.007}}),
         "distill_prior": (H.prior_headline, {
             **IMITATION, "teacher": dict(IMITATION), "success_gap": 0.35000000000000003,
-            "mpjpe_gap_mm": 28.97, "standing": STANDING, **TRAIN_EXTRA}),
+            "mpjpe_gap_mm": 28.97, "standing": STANDING, "authority": AUTHORITY,
+            **TRAIN_EXTRA}),
         "train_oracle": (H.tabletop_headline, {
             **_tabletop_summary(32), "untrained": _tabletop_summary(32), **TRAIN_EXTRA}),
         "train_tabletop": (H.tabletop_headline, {
@@ -189,42 +203,40 @@ def _stage_details() -> dict:
 
 
 @pytest.mark.parametrize("stage", sorted(_stage_details()))
-def test_each_stages_headline_is_valid_and_keeps_the_details_meaning(stage, tmp_path):
+def test_each_stages_rows_are_valid_and_named_as_dvc_yaml_declares(stage, tmp_path):
     fn, details = _stage_details()[stage]
-    headline = fn(details)
-    H.write_headline(tmp_path / "m.json", headline)  # raises if it is not a valid headline
-    written = json.loads((tmp_path / "m.json").read_text())
-    assert 3 <= H.count_numbers(written) <= H.MAX_NUMBERS
-
-    def same(h, d, where=""):  # every headline number is the details' number of that key
-        for k, v in h.items():
-            if isinstance(v, dict):
-                same(v, d[k], f"{where}{k}.")
-            elif k == "succ_drawer" and k not in d:  # a kitchen split's, from its first summary
-                assert v == d["train_objects"][k], where
-            else:
-                assert v == d[k], where + k
-    same(headline, details)
+    rows = fn(details)
+    assert tuple(rows) == H.ROW_FILES[stage]
+    written = H.write_rows(tmp_path / "m.json", rows)  # raises if a row is not valid
+    assert [p.name for p in written] == [H.row_path("m.json", r).name for r in rows]
+    assert sum(len(json.loads(p.read_text())) for p in written) >= 1
 
 
-def test_the_training_headlines_hold_the_papers_metrics_and_the_untrained_ones():
-    d = _stage_details()
-    im = d["train_imitator"][0](d["train_imitator"][1])
-    assert set(im) == {*H.IMITATION, "untrained", "samples", "iterations"}
-    assert set(im["untrained"]) == set(H.IMITATION)
-    tab = d["train_tabletop"][0](d["train_tabletop"][1])
-    assert {"success_rate", "epos_mm", "samples"} <= set(tab) and "modality" not in tab
-    assert "train_seconds_this_run" not in tab and "per_object" not in tab
-    kit = d["train_kitchen"][0](d["train_kitchen"][1])
-    for scenes in ("train_scenes", "test_scenes"):
-        assert set(kit[scenes]) == {"train_objects", "test_objects", "succ_drawer"}
-        for objects in ("train_objects", "test_objects"):
-            assert set(kit[scenes][objects]) == set(H.KITCHEN)
-    assert H.count_numbers(kit) == H.MAX_NUMBERS  # the paper's Table 2 and the compute
+def test_each_row_holds_the_details_figures_under_their_column():
+    d = {k: fn(v) for k, (fn, v) in _stage_details().items()}
+    assert d["train_imitator"] == {
+        "": {"succ": 0.4, "mpjpe": 36.1638942, "g_mpjpe": 73.9596, "acc": 1.0501,
+             "vel": 5.6122, "samples": 153600},
+        "untrained": {"succ": 0.4, "mpjpe": 36.1638942, "g_mpjpe": 73.9596, "acc": 1.0501,
+                      "vel": 5.6122}}
+    # the prior: the student's imitation, its authority at the task policy's sigma (the first)
+    assert d["distill_prior"][""] == {**d["train_imitator"][""], "wrist": 0.002209,
+                                      "upright": 1.0}
+    assert d["train_oracle"][""] == {"succ": 0.0, "pick": 0.0, "d_pre": 0.65, "d_med": 0.6512,
+                                     "e_pos": None, "samples": 153600}
+    assert set(d["train_oracle"]["untrained"]) == {"succ", "pick", "d_pre", "d_med", "e_pos"}
+    for split in H.KITCHEN_ROWS:  # the paper's Table 2, one row per scenes x objects split
+        assert d["train_kitchen"][split] == {"search": 0.4, "grasp": 0.2, "traj": 0.0,
+                                             "e_pos": 180.0, "drawer": 0.2, "samples": 153600}
+    assert d["retarget"] == {"": {"kept": 20}}
+    assert d["extract_pregrasps"] == {"": {"kept": 5}}
+    assert d["synth_kitchens"] == {"": {"kept": 6}}
     skipped = {"train_scenes": {"train_objects": _kitchen_summary(),
                                 "test_objects": {"skipped": "no test pre-grasp"}},
                "samples": 10, "iterations": 1}
-    assert set(H.kitchen_headline(skipped)["train_scenes"]) == {"train_objects", "succ_drawer"}
+    rows = H.kitchen_headline(skipped)  # every declared file exists; a skipped split is empty
+    assert tuple(rows) == H.KITCHEN_ROWS and rows["train_test"] == rows["test_test"] == {}
+    assert rows["train_train"]["samples"] == 10
 
 
 def _eval_details() -> dict:
@@ -254,26 +266,26 @@ def _eval_details() -> dict:
 
 
 @pytest.mark.parametrize("task", ["imitation", "prior", "tabletop", "kitchen", "juggling"])
-def test_each_evaluate_headline_is_valid(task, tmp_path):
+def test_each_evaluate_task_writes_its_rows(task, tmp_path):
     details = _eval_details()[task]
-    path = H.write_eval_headline(tmp_path / f"eval_{task}.json", details)
-    written = json.loads(path.read_text())
-    H.check_headline(written, path, per_model=H.eval_per_model(task))
-    if task == "juggling":
-        assert written == {}
-    elif task == "tabletop":  # one block per model folder: Succ and E_pos per split, samples
-        assert set(written) == set(details["models"])
-        assert written["tabletop_stereo"] == {"train": {"success_rate": 0.0, "epos_mm": None},
-                                              "test": {"success_rate": 0.0, "epos_mm": None},
-                                              "samples": 153600}
-    else:  # one model: its headline under the training stage's keys, not nested by name
-        m = next(iter(details["models"].values()))
-        assert written["samples"] == m["compute"]["samples"]
-        assert "hours" not in json.dumps(written) and "seed" not in json.dumps(written)
-    if task == "kitchen":
-        train = H.kitchen_headline({**_kitchen_splits(), "samples": 1, "iterations": 1})
-        assert {k: v for k, v in written.items() if k != "samples"} == \
-            H.rounded({k: v for k, v in train.items() if k not in ("samples", "iterations")})
+    paths = H.write_eval_headline(tmp_path / f"eval_{task}.json", details)
+    rows = {p.name: json.loads(p.read_text()) for p in paths}
+    if task == "juggling":  # not run: one empty file
+        assert rows == {"eval_juggling.json": {}}
+    elif task == "tabletop":  # one row per model folder and object split
+        assert set(rows) == {f"eval_tabletop_{m}_{s}.json" for m in
+                             ("state", "stereo", "rgb", "rgbd") for s in ("train", "test")}
+        assert rows["eval_tabletop_stereo_test.json"] == {
+            "succ": 0.0, "pick": 0.0, "d_pre": 0.65, "d_med": 0.6512, "e_pos": None,
+            "samples": 153600}
+    elif task == "kitchen":  # the training stage's rows, from the evaluation
+        assert set(rows) == {f"eval_kitchen_{r}.json" for r in H.KITCHEN_ROWS}
+        train = H.kitchen_headline({**_kitchen_splits(), "samples": 153600})
+        assert rows == {f"eval_kitchen_{r}.json": H.rounded(v) for r, v in train.items()}
+    else:
+        (row,) = rows.values()
+        assert row["samples"] == 153600 and "hours" not in row
+        assert row.get("upright") == (0.9375 if task == "prior" else None)
 
 
 def test_the_evaluate_stage_writes_headline_and_details(tmp_path):
@@ -282,7 +294,7 @@ def test_the_evaluate_stage_writes_headline_and_details(tmp_path):
     from pdc.eval.stage import EvaluatePaths, evaluate_all
     (tmp_path / "models" / "toy").mkdir(parents=True)
     register(EvalTask("toy", lambda models: [models / "toy"],
-                      lambda folder, ctx: {"score": 0.123456, "seed": ctx.cfg.seed,
+                      lambda folder, ctx: {"succ": 0.123456, "seed": ctx.cfg.seed,
                                            "label": "x", "per_item": [1, 2]}))
     try:
         ctx = EvalContext(cfg=EvaluateConfig(tasks=("toy", "prior"), seed=3),
@@ -290,7 +302,7 @@ def test_the_evaluate_stage_writes_headline_and_details(tmp_path):
         evaluate_all(ctx, EvaluatePaths(str(tmp_path / "eval_{task}.json"), tmp_path / "rep"))
     finally:
         TASKS.pop("toy")
-    assert json.loads((tmp_path / "eval_toy.json").read_text()) == {"toy": {"score": 0.1235}}
+    assert json.loads((tmp_path / "eval_toy_toy.json").read_text()) == {"succ": 0.1235}
     details = json.loads((tmp_path / "eval_toy_details.json").read_text())
     assert details["models"]["toy"]["label"] == "x" and "seconds" in details["models"]["toy"]
     assert json.loads((tmp_path / "eval_prior.json").read_text()) == {}  # not run: no model
@@ -317,39 +329,56 @@ def declared_metrics() -> list[tuple[str, str]]:
             for path in _entries(stage, "metrics", params)]
 
 
-def test_every_metrics_file_has_its_details_output_beside_it():
-    """Each stage declares its details as a plain output (not a metric) and passes its path;
-    the data stages' details are the ``stats.json`` of their output folder."""
+def _metrics_arg(stage: dict, params: dict) -> str:
+    return re.search(r"--metrics (\S+)", resolve_dvc_template(stage["cmd"], params))[1]
+
+
+def expected_rows(name: str, stage: dict, params: dict) -> list[str]:
+    """The row files a stage writes (``pdc.eval.headline``), from its ``--metrics`` path."""
+    base = _metrics_arg(stage, params)
+    if name != "evaluate":
+        return [str(H.row_path(base, r)) for r in H.ROW_FILES[name]]
+    modality = params["train_tabletop"]["model"]["modality"]
+    rows = {"imitation": [""], "prior": [""], "kitchen": list(H.KITCHEN_ROWS),
+            "tabletop": [f"{m}_{s}" for m in ("state", modality) for s in H.SPLITS]}
+    return [str(H.row_path(base.format(task=task), r)) for task in params["evaluate"]["tasks"]
+            for r in rows[task]]
+
+
+def test_dvc_yaml_declares_every_row_file_and_the_details_beside_them():
+    """Each stage declares exactly the row files it writes as metrics, and its details as a
+    plain output (not a metric) whose path it passes; the data stages' details are the
+    ``stats.json`` of their output folder."""
     params = _params()
     stages = yaml.safe_load((ROOT / "dvc.yaml").read_text())["stages"]
     data_details = {"retarget": "data/processed/motions/stats.json",
                     "extract_pregrasps": "data/processed/pregrasps/stats.json",
                     "synth_kitchens": "data/processed/kitchens"}
-    assert len(declared_metrics()) >= 12
     assert not [p for _, p in declared_metrics() if p.endswith("_details.json")]
-    for name, path in declared_metrics():
+    with_metrics = [name for name, stage in stages.items() if stage.get("metrics")]
+    assert set(with_metrics) == {*H.ROW_FILES, "evaluate"}
+    for name in with_metrics:
         stage = stages[name]
+        assert _entries(stage, "metrics", params) == expected_rows(name, stage, params), name
         outs = _entries(stage, "outs", params)
-        assert path.startswith("metrics/"), (name, path)
-        details = data_details.get(name) or str(H.details_path(path))
-        assert details in outs, f"dvc.yaml: stage {name} does not declare {details} in outs"
-        if name not in data_details:
-            assert details.removeprefix("metrics/") in resolve_dvc_template(stage["cmd"], params).replace(
-                "{task}", re.search(r"eval_(\w+)", path)[1] if name == "evaluate" else ""), name
+        base = _metrics_arg(stage, params)
+        tasks = params["evaluate"]["tasks"] if name == "evaluate" else [""]
+        for task in tasks:
+            details = data_details.get(name) or str(H.details_path(base.format(task=task)))
+            assert details in outs, f"dvc.yaml: stage {name} does not declare {details} in outs"
 
 
 @pytest.mark.parametrize("stage, path", declared_metrics(),
                          ids=[p for _, p in declared_metrics()])
-def test_declared_metrics_files_in_the_checkout_are_headlines(stage, path):
+def test_declared_metrics_files_in_the_checkout_are_rows(stage, path):
     file = ROOT / path
     if not file.is_file():
         pytest.skip(f"{path} not generated yet (dvc repro {stage})")
-    per_model = stage == "evaluate" and H.eval_per_model(Path(path).stem.removeprefix("eval_"))
     try:
-        H.check_headline(json.loads(file.read_text()), path, per_model=per_model)
+        H.check_headline(json.loads(file.read_text()), path)
     except ValueError as exc:
-        pytest.fail(f"{exc}\n(a file written before the headline split holds every figure: "
-                    f"`dvc repro {stage}` rewrites it as headline + details)", pytrace=False)
+        pytest.fail(f"{exc}\n(a file written before the shared columns: `dvc repro {stage}` "
+                    "rewrites it)", pytrace=False)
 
 
 STAGE_HEADLINES = {"retarget": H.motions_headline, "extract_pregrasps": H.pregrasps_headline,
@@ -361,28 +390,54 @@ DATA_DETAILS = {"retarget": "data/processed/motions/stats.json",
                 "synth_kitchens": "data/processed/kitchens/stats.json"}
 
 
-@pytest.mark.parametrize("stage, path", declared_metrics(),
-                         ids=[p for _, p in declared_metrics()])
-def test_the_checkouts_results_make_valid_headlines(stage, path):
-    """The headline each stage would write from the results in the checkout: its details file,
-    or a metrics file written before the headline split (which holds every figure)."""
-    source = ROOT / (DATA_DETAILS.get(stage) or H.details_path(path))
+@pytest.mark.parametrize("stage", sorted(STAGE_HEADLINES))
+def test_the_checkouts_details_make_valid_rows(stage):
+    """The rows each stage would write from the details in the checkout."""
+    params = _params()
+    spec = yaml.safe_load((ROOT / "dvc.yaml").read_text())["stages"][stage]
+    source = ROOT / (DATA_DETAILS.get(stage) or H.details_path(_metrics_arg(spec, params)))
     if not source.is_file():
-        legacy = ROOT / path
-        if not legacy.is_file():
-            pytest.skip(f"neither {source.relative_to(ROOT)} nor {path} exists yet")
-        try:
-            H.check_headline(json.loads(legacy.read_text()), path,
-                             per_model=stage == "evaluate" and H.eval_per_model(
-                                 Path(path).stem.removeprefix("eval_")))
-            pytest.skip(f"{path} is a headline already and its details are missing")
-        except ValueError:
-            source = legacy  # the pre-split format: the details
-    details = json.loads(source.read_text())
-    if stage == "evaluate":
-        headline = H.eval_headline(details)
-        assert headline or details.get("status") != "ok", path
-        H.check_headline(headline, path, per_model=H.eval_per_model(details["task"]))
-    else:
-        headline = STAGE_HEADLINES[stage](details)
-        assert H.count_numbers(H.check_headline(headline, path)) >= 3, path
+        pytest.skip(f"{source.relative_to(ROOT)} not generated yet (dvc repro {stage})")
+    rows = STAGE_HEADLINES[stage](json.loads(source.read_text()))
+    for row, headline in rows.items():
+        H.check_headline(headline, row)
+    assert sum(map(len, rows.values())) >= 1
+
+
+def _dvc() -> str:
+    exe = Path(sys.executable).with_name("dvc")
+    if not exe.is_file():
+        pytest.skip("no dvc beside this python")
+    return str(exe)
+
+
+def test_the_whole_pipelines_dvc_metrics_show_fits_a_page(tmp_path):
+    """Every row file dvc.yaml declares, written from details shaped as the stages write them,
+    shown by ``dvc metrics show`` itself: at most ``PAGE`` characters wide and lines long."""
+    params = _params()
+    stages = yaml.safe_load((ROOT / "dvc.yaml").read_text())["stages"]
+    details = {k: v for k, (_, v) in _stage_details().items()}
+    written = {}
+    for name, stage in stages.items():
+        if name in STAGE_HEADLINES:
+            rows = STAGE_HEADLINES[name](details[name])
+            base = _metrics_arg(stage, params)
+            written.update({str(H.row_path(base, r)): v for r, v in rows.items()})
+    evals = _eval_details()
+    evals["tabletop"]["models"] = {k: evals["tabletop"]["models"][k] for k in
+                                   ("tabletop_state", "tabletop_stereo")}
+    for task in params["evaluate"]["tasks"]:
+        for row, v in H.eval_headline(evals[task]).items():
+            written[str(H.row_path(f"metrics/eval_{task}.json", row))] = v
+    declared = [p for _, p in declared_metrics()]
+    assert set(written) == set(declared)
+    for path, row in written.items():
+        H.write_headline(tmp_path / path, row)
+    subprocess.run([_dvc(), "init", "--no-scm", "-q"], cwd=tmp_path, check=True)
+    out = subprocess.run([_dvc(), "metrics", "show", *declared], cwd=tmp_path, check=True,
+                         capture_output=True, text=True, env={**os.environ, "COLUMNS": "1000"}
+                         ).stdout
+    lines = out.rstrip("\n").splitlines()
+    assert len(lines) == len(declared) + 1, out
+    width = max(map(len, (line.rstrip() for line in lines)))
+    assert width <= PAGE["width"] and len(lines) <= PAGE["lines"], (width, len(lines), out)

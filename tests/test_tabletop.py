@@ -285,11 +285,12 @@ def test_stage_writes_model_and_metrics_and_resumes_after_a_kill(inputs, tmp_pat
     out, _ = proc.communicate(timeout=240)
     assert proc.returncode == 0, out
     headline = json.loads((tmp_path / "m.json").read_text())
-    assert headline["iterations"] == left + 2  # continued, not restarted
-    assert headline["samples"] == (left + 2) * 2 * 4  # iterations x 2 envs x horizon 4
     m = json.loads((tmp_path / "m_details.json").read_text())  # every figure
-    assert (m["iterations"], m["samples"]) == (headline["iterations"], headline["samples"])
-    assert headline["untrained"]["success_rate"] == m["untrained"]["success_rate"]
+    assert m["iterations"] == left + 2  # continued, not restarted
+    assert headline["samples"] == m["samples"] == (left + 2) * 2 * 4  # x 2 envs x horizon 4
+    untrained = json.loads((tmp_path / "m_untrained.json").read_text())  # its own row
+    assert untrained["succ"] == m["untrained"]["success_rate"]
+    assert untrained["d_pre"] == pytest.approx(m["untrained"]["pregrasp_distance_m"], rel=1e-3)
     config = json.loads((tmp_path / "model" / "config.json").read_text())
     assert config["revision"]
     check_tabletop_summary(m, 2, config["objects"])  # eval: 1 round x 2 envs

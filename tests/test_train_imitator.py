@@ -104,7 +104,7 @@ def test_killed_training_resumes_from_its_last_checkpoint(mini_library, tmp_path
     out, _ = proc.communicate(timeout=300)
     assert proc.returncode == 0, out
     assert f"resumed from {ckpt / f'ckpt_{done:06d}.pt'}" in out
-    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    metrics = json.loads((tmp_path / "metrics_details.json").read_text())
     assert metrics["iterations"] == 8 and metrics["samples"] == 8 * 16 * 8
     history = [int(r["iteration"]) for r in csv.DictReader((ckpt / "history.csv").open())]
     assert history == list(range(1, 9))  # no iteration lost or repeated

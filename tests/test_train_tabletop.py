@@ -75,7 +75,7 @@ def test_stage_trains_resumes_after_a_kill_and_loads_back(inputs, tmp_path):  # 
     proc = start_stage("train_tabletop.py", tmp_path, **flags)
     out, _ = proc.communicate(timeout=240)
     assert proc.returncode == 0, out
-    assert json.loads((tmp_path / "m.json").read_text())["iterations"] == left + 2
+    assert json.loads((tmp_path / "m.json").read_text())["samples"] == (left + 2) * 2 * 4
     m = json.loads((tmp_path / "m_details.json").read_text())  # every figure
     assert m["iterations"] == left + 2 and m["modality"] == "stereo" and m["image_size"] == 16
     assert m["samples"] == (left + 2) * 2 * 4  # iterations x 2 envs x horizon 4
@@ -106,4 +106,4 @@ def test_stage_refuses_a_changed_modality_in_the_same_folder(inputs, tmp_path): 
     proc = start_stage("train_tabletop.py", tmp_path, **flags)
     out, _ = proc.communicate(timeout=240)
     assert proc.returncode == 1 and "model.modality" in out
-    assert np.isfinite(json.loads((tmp_path / "m.json").read_text())["pregrasp_distance_m"])
+    assert np.isfinite(json.loads((tmp_path / "m.json").read_text())["d_pre"])

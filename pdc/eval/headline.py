@@ -1,25 +1,28 @@
-"""Headline metrics: what each stage declares as its DVC ``metrics`` file.
+"""Headline metrics: what each stage declares as its DVC ``metrics`` files.
 
-``dvc metrics show``, ``dvc exp show`` and ``dvc metrics diff`` flatten every metrics file of
-the pipeline into columns, so a metrics file holds only a stage's headline numbers: the
-paper's metrics for that stage, the untrained figures beside them where they exist, and the
-training compute (``samples``, ``iterations``). Everything else (per clip, per object, per
-scene, recordings, seeds, settings, wall-clock timings) goes to the stage's details file, a
-plain JSON output beside it (``metrics/<name>_details.json``, or the ``stats.json`` of a data
-stage's output folder), which the report reads.
+``dvc metrics show`` prints one row per metrics file and one column per key found in any of
+them, ``dvc exp show`` one column per file and key, and ``dvc metrics diff`` one line per
+changed key. So the pipeline's metrics files share one small vocabulary of short keys,
+``COLUMNS`` (17 of them: the paper's metrics, the prior's authority, what the data stages
+kept, ``samples``), and hold one flat row each: a stage that has several rows of figures (the
+untrained policy beside the trained one, a kitchen's scene x object splits, an evaluated
+model's object splits) writes one file per row, ``ROW_FILES`` naming them
+(``metrics/phc_x.json`` and ``metrics/phc_x_untrained.json``; ``row_path``). The whole
+pipeline's ``dvc metrics show`` is then 17 columns by 24 rows, under 200 characters wide. Everything else (per clip, per
+object, per scene, recordings, seeds, settings, iterations, wall-clock timings) goes to the
+stage's details file, a plain JSON output beside it (``metrics/<name>_details.json``, or the
+``stats.json`` of a data stage's output folder), which the report and ``play`` read.
 
-A headline is a dict of numbers (nested dicts allowed: DVC joins their keys with dots; None
-for a metric undefined in a run, such as E_pos when nothing was picked up): no strings, lists
-or booleans, no key that names a timing (``*_seconds``, ``hours``, ``*_per_s``, ...) or a seed
-(timings differ between two runs of the same seed, so they would make every
-``dvc metrics diff`` noisy), and at most ``MAX_NUMBERS`` numbers (per model for the ``evaluate`` stage's files,
-which hold one block per model folder). ``check_headline`` enforces this and
-``write_headline`` checks before writing, so a stage fails at once, naming the file and the
-key, rather than letting its metrics grow back. Floats are rounded to ``SIGNIFICANT`` digits
-(the details keep every digit), which also keeps round-off out of ``dvc metrics diff``.
+A row is a flat dict from ``COLUMNS`` keys to numbers (None for a metric undefined in a run,
+such as E_pos when nothing was picked up): no strings, lists, booleans or nesting, no other
+key (a timing or a seed, named as such, would make every ``dvc metrics diff`` between two runs
+of the same seed noisy), and at most ``MAX_NUMBERS`` numbers. ``check_headline`` enforces this
+and ``write_headline`` checks before writing, so a stage fails at once, naming the file and
+the key, rather than letting its metrics grow back. Floats are rounded to ``SIGNIFICANT``
+digits (the details keep every digit), which also keeps round-off out of ``dvc metrics diff``.
 
-The functions below build each stage's headline from its details (the dict the stage wrote
-as its metrics before this split, so the details keep every key they had).
+The functions below build each stage's rows from its details (the dict the stage wrote as its
+metrics before the split, so the details keep every key they had).
 """
 
 from __future__ import annotations
@@ -28,26 +31,58 @@ import math
 import numbers
 import re
 from pathlib import Path
-from typing import Iterable
 
 from pdc.io import write_json
 
-MAX_NUMBERS = 20  # numbers per metrics file (per model block of an evaluate file)
+MAX_NUMBERS = 20  # numbers per metrics file
 SIGNIFICANT = 4   # significant digits of a headline float
+
+# the only keys a metrics file may hold: short, so that the pipeline's table fits a page
+COLUMNS = {
+    "kept": "what a data stage kept: motion clips, pre-grasp sequences, kitchen scenes",
+    "succ": "success rate: imitation, clips tracked to the end; tabletop, Succ",
+    "mpjpe": "E_mpjpe (mm): root-relative mean per-joint position error",
+    "g_mpjpe": "E_g-mpjpe (mm): global mean per-joint position error",
+    "acc": "E_acc (mm/frame^2): acceleration error",
+    "vel": "E_vel (mm/frame): velocity error",
+    "wrist": "authority: spread (std across rollouts) of a wrist's position after 1 s of "
+             "prior latents at the task policy's sigma, the smaller of the two wrists (m)",
+    "upright": "share of rollouts still upright after 5 s of prior latents",
+    "pick": "pick-up rate",
+    "d_pre": "mean hand-to-pre-grasp distance at contact start (m)",
+    "d_med": "its median (m)",
+    "e_pos": "E_pos (mm): object to marker while carried",
+    "search": "Succ_search: the target object in view",
+    "grasp": "Succ_grasp: picked up with the hand(s) asked for",
+    "traj": "Succ_traj: carried to the marker and released",
+    "drawer": "Succ_drawer: drawer opened",
+    "samples": "training samples (env steps) the model saw",
+}
+
+# details key -> column, per kind of row
+IMITATION = {"success_rate": "succ", "mpjpe_mm": "mpjpe", "g_mpjpe_mm": "g_mpjpe",
+             "acc_mm_per_frame2": "acc", "vel_mm_per_frame": "vel"}
+TABLETOP = {"success_rate": "succ", "pick_rate": "pick", "pregrasp_distance_m": "d_pre",
+            "pregrasp_distance_median_m": "d_med", "epos_mm": "e_pos"}
+KITCHEN = {"succ_search": "search", "succ_grasp": "grasp", "succ_traj": "traj",
+           "e_pos_mm": "e_pos", "succ_drawer": "drawer"}
+SPLITS = ("train", "test")
+KITCHEN_ROWS = tuple(f"{s}_{o}" for s in SPLITS for o in SPLITS)  # scenes_objects
+
+# each stage's row files, as suffixes of its --metrics path ("" is that path itself); dvc.yaml
+# declares exactly these (tests/test_metrics_headline.py)
+ROW_FILES = {
+    "retarget": ("",), "extract_pregrasps": ("",), "synth_kitchens": ("",),
+    "train_imitator": ("", "untrained"), "distill_prior": ("",),
+    "train_oracle": ("", "untrained"), "train_tabletop": ("", "untrained"),
+    "train_kitchen": KITCHEN_ROWS,
+}
 
 # words (between _ . / -) that make a key a timing or a seed, not a result
 TIMING_WORDS = frozenset({"s", "sec", "secs", "second", "seconds", "ms", "minute", "minutes",
                           "hour", "hours", "time", "times", "timing", "duration", "elapsed",
                           "wall", "clock", "fps", "sps", "throughput"})
 SEED_WORDS = frozenset({"seed", "seeds"})
-
-IMITATION = ("success_rate", "mpjpe_mm", "g_mpjpe_mm", "acc_mm_per_frame2", "vel_mm_per_frame")
-TABLETOP = ("success_rate", "epos_mm", "pick_rate", "pregrasp_distance_m",
-            "pregrasp_distance_median_m")
-TABLETOP_EVAL = ("success_rate", "epos_mm")
-KITCHEN = ("succ_search", "succ_grasp", "succ_traj", "e_pos_mm")
-COMPUTE = ("samples", "iterations")
-SPLITS = ("train", "test")
 
 
 def details_path(metrics: str | Path) -> Path:
@@ -63,267 +98,244 @@ def details_pattern(metrics: str) -> str:
     return str(details_path(metrics))
 
 
+def row_path(metrics: str | Path, row: str) -> Path:
+    """The file of one row: ``row_path("metrics/phc_x.json", "untrained")`` ->
+    ``metrics/phc_x_untrained.json``; row ``""`` is ``metrics`` itself."""
+    metrics = Path(metrics)
+    return metrics if not row else metrics.with_name(
+        f"{metrics.stem}_{row}{metrics.suffix or '.json'}")
+
+
 # -- the check ----------------------------------------------------------------------------------
 def _words(key: str) -> set[str]:
     return {w for w in re.split(r"[_./\-\s]+", str(key).lower()) if w}
 
 
 def key_problem(key: str) -> str | None:
-    """Why ``key`` cannot be a headline key (a timing, a seed), or None."""
+    """Why ``key`` cannot be a headline key (a timing, a seed, not a column), or None."""
     words = _words(key)
     if words & TIMING_WORDS:
         return ("names a timing (wall-clock figures differ between runs of the same seed): "
                 "move it to the details file")
     if words & SEED_WORDS:
         return "names a seed (a setting, not a result): move it to the details file"
+    if key not in COLUMNS:
+        return ("is not one of the shared columns (pdc.eval.headline.COLUMNS: "
+                f"{', '.join(COLUMNS)}): use one of them, or move it to the details file")
     return None
 
 
-def _numbers(obj, prefix: str, where: str) -> int:
-    """How many numbers ``obj`` holds; ValueError at the first thing that is not one."""
-    if isinstance(obj, dict):
-        total = 0
-        for key, value in obj.items():
-            name = f"{prefix}.{key}" if prefix else str(key)
-            why = key_problem(str(key))
-            if why:
-                raise ValueError(f"{where}: headline metrics key '{name}' {why}")
-            total += _numbers(value, name, where)
-        return total
-    if isinstance(obj, bool):
-        raise ValueError(f"{where}: headline metrics key '{prefix}' holds a boolean "
-                         f"({obj!r}); write a rate or a count, or move it to the details file")
-    if obj is None or isinstance(obj, numbers.Real):  # None: a metric undefined in this run
-        return 1
-    kind = "a string" if isinstance(obj, str) else f"a {type(obj).__name__}"
-    raise ValueError(f"{where}: headline metrics key '{prefix}' holds {kind} ({obj!r:.60}); "
-                     "a metrics file holds numbers only: move it to the details file")
-
-
-def _require_dict(headline, path: str | Path) -> None:
+def check_headline(headline: dict, path: str | Path = "<headline>",
+                   limit: int = MAX_NUMBERS) -> dict:
+    """``headline`` if it is a valid row (see the module's doc), else ValueError naming
+    ``path`` and the offending key."""
     if not isinstance(headline, dict):
         raise ValueError(f"{path}: headline metrics must be a dict, not "
                          f"{type(headline).__name__}")
-
-
-def count_numbers(headline: dict, path: str | Path = "<headline>") -> int:
-    """How many numbers ``headline`` holds (ValueError at anything that is not a number)."""
-    _require_dict(headline, path)
-    return _numbers(headline, "", str(path))
-
-
-def check_headline(headline: dict, path: str | Path = "<headline>", per_model: bool = False,
-                   limit: int = MAX_NUMBERS) -> dict:
-    """``headline`` if it is a valid headline (see the module's doc), else ValueError naming
-    ``path`` and the offending key. ``per_model``: every top-level value is one model's block,
-    each held to ``limit`` (the ``evaluate`` stage's files)."""
-    _require_dict(headline, path)
-    blocks = headline.items() if per_model else [("", headline)]
-    for name, block in blocks:
-        if per_model and not isinstance(block, dict):
-            raise ValueError(f"{path}: headline metrics key '{name}' should be a model's block "
-                             f"(a dict), not {type(block).__name__}")
-        if per_model:
-            why = key_problem(name)
-            if why:
-                raise ValueError(f"{path}: headline metrics key '{name}' {why}")
-        n = _numbers(block, str(name), str(path))
-        if n > limit:
-            what = f"model '{name}'" if per_model else "the file"
-            raise ValueError(f"{path}: {what} holds {n} headline numbers, more than "
-                             f"pdc.eval.headline.MAX_NUMBERS = {limit}: keep the headline to "
-                             "the stage's main results and move the rest to the details file")
+    for key, value in headline.items():
+        if isinstance(value, dict):
+            raise ValueError(f"{path}: headline metrics key '{key}' holds a nested dict; a "
+                             "metrics file is one flat row: write each row to its own file "
+                             "(pdc.eval.headline.row_path)")
+        why = key_problem(str(key))
+        if why:
+            raise ValueError(f"{path}: headline metrics key '{key}' {why}")
+        if isinstance(value, bool):
+            raise ValueError(f"{path}: headline metrics key '{key}' holds a boolean "
+                             f"({value!r}); write a rate or a count, or move it to the "
+                             "details file")
+        if value is not None and not isinstance(value, numbers.Real):
+            kind = "a string" if isinstance(value, str) else f"a {type(value).__name__}"
+            raise ValueError(f"{path}: headline metrics key '{key}' holds {kind} "
+                             f"({value!r:.60}); a metrics file holds numbers only: move it to "
+                             "the details file")
+    if len(headline) > limit:
+        raise ValueError(f"{path}: the file holds {len(headline)} headline numbers, more than "
+                         f"pdc.eval.headline.MAX_NUMBERS = {limit}: keep the headline to the "
+                         "stage's main results and move the rest to the details file")
     return headline
 
 
 def rounded(obj):
     """``obj`` with every float rounded to ``SIGNIFICANT`` significant digits (numpy scalars
-    made Python numbers)."""
+    made Python numbers, NaN None)."""
     if isinstance(obj, dict):
         return {k: rounded(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return type(obj)(rounded(v) for v in obj)
     if isinstance(obj, numbers.Integral) and not isinstance(obj, bool):
         return int(obj)
     if isinstance(obj, numbers.Real) and not isinstance(obj, bool):
         obj = float(obj)
-        return float(f"{obj:.{SIGNIFICANT}g}") if math.isfinite(obj) and obj != 0.0 else obj
+        if not math.isfinite(obj):
+            return None
+        return float(f"{obj:.{SIGNIFICANT}g}") if obj != 0.0 else obj
     return obj
 
 
-def write_headline(path: str | Path, headline: dict, per_model: bool = False) -> Path:
-    """Check ``headline`` (``check_headline``), round its floats and write it."""
-    headline = rounded(check_headline(headline, path, per_model))
-    return write_json(path, headline)
+def write_headline(path: str | Path, headline: dict) -> Path:
+    """Check one row (``check_headline``), round its floats and write it."""
+    return write_json(path, rounded(check_headline(headline, path)))
 
 
-def write_metrics(metrics: str | Path, details: dict, headline: dict,
+def write_rows(metrics: str | Path, rows: dict[str, dict]) -> list[Path]:
+    """Every row of ``rows`` (suffix -> row) at ``row_path(metrics, suffix)``, all checked
+    before the first is written (so a bad row leaves the old files as they were)."""
+    for row, headline in rows.items():
+        check_headline(headline, row_path(metrics, row))
+    return [write_headline(row_path(metrics, row), headline) for row, headline in rows.items()]
+
+
+def write_metrics(metrics: str | Path, details: dict, rows: dict[str, dict],
                   details_file: str | Path | None = None) -> None:
-    """A training stage's two files: ``details`` (every figure) at ``details_file`` (default:
-    ``details_path(metrics)``), then the checked ``headline`` at ``metrics``."""
+    """A training stage's files: ``details`` (every figure) at ``details_file`` (default:
+    ``details_path(metrics)``), then its checked rows (``write_rows``)."""
+    for row, headline in rows.items():
+        check_headline(headline, row_path(metrics, row))
     write_json(details_file or details_path(metrics), details)
-    write_headline(metrics, headline)
+    write_rows(metrics, rows)
 
 
 # -- picking ------------------------------------------------------------------------------------
-def pick(d: dict | None, keys: Iterable[str]) -> dict:
-    """The ``keys`` of ``d`` that it has (numbers or None), in that order."""
+def pick(d: dict | None, names: dict[str, str]) -> dict:
+    """``{column: d[key]}`` for each ``key -> column`` of ``names`` that ``d`` has."""
     d = d or {}
-    return {k: d[k] for k in keys if k in d}
+    return {col: d[key] for key, col in names.items() if key in d}
 
 
-def compute(m: dict) -> dict:
-    return pick(m, COMPUTE)
+def samples(m: dict | None) -> dict:
+    m = m or {}
+    return {"samples": m["samples"]} if "samples" in m else {}
 
 
-def _with_untrained(m: dict, keys: tuple[str, ...]) -> dict:
-    """``keys`` of ``m``, the same of ``m["untrained"]`` beside them, compute."""
-    out = pick(m, keys)
-    if m.get("untrained"):
-        out["untrained"] = pick(m["untrained"], keys)
-    return {**out, **compute(m)}
+def _trained_untrained(m: dict, names: dict[str, str]) -> dict[str, dict]:
+    return {"": {**pick(m, names), **samples(m)}, "untrained": pick(m.get("untrained"), names)}
+
+
+def _authority(m: dict) -> dict:
+    """The closed-loop authority at the first latent scale (the task policy's sigma; every
+    scale and both wrists stay in the details): the smaller wrist spread, the upright share."""
+    scales = [v for v in (m.get("authority") or {}).values()
+              if isinstance(v, dict) and "wrist_spread_m" in v]
+    if not scales:
+        return {}
+    a = scales[0]
+    return {"wrist": min(a["wrist_spread_m"].values()), "upright": a.get("upright_frac")}
 
 
 def _standing(st: dict | None) -> dict:
-    """``{"standing": ...}``: the standing check's prior figures and its ratio to uniform
-    random actions (``pdc.eval.standing.standing_comparison``); ``{}`` without them."""
-    st = st or {}
-    standing = {}
-    if st.get("prior"):
-        standing["prior"] = pick(st["prior"], ("mean_steps", "still_up_frac"))
-    standing.update(pick(st, ("prior_over_uniform",)))
-    return {"standing": standing} if standing else {}
+    """The standing check's share of prior-latent rollouts still up, as ``upright``."""
+    prior = (st or {}).get("prior") or {}
+    return {"upright": prior["still_up_frac"]} if "still_up_frac" in prior else {}
 
 
 # -- the training and data stages ---------------------------------------------------------------
-def imitator_headline(m: dict) -> dict:
-    """``train_imitator``: PHC's five metrics, the untrained policy's beside them, compute."""
-    return _with_untrained(m, IMITATION)
+def imitator_headline(m: dict) -> dict[str, dict]:
+    """``train_imitator``: PHC's five metrics and the samples; the untrained policy's row."""
+    return _trained_untrained(m, IMITATION)
 
 
-def prior_headline(m: dict) -> dict:
-    """``distill_prior``: the student's imitation metrics, its gaps to the teacher, the
-    standing check's prior figures and ratio to uniform random actions, the closed-loop
-    authority per latent scale (wrist spread, upright share), compute."""
-    out = {**pick(m, IMITATION), **pick(m, ("success_gap", "mpjpe_gap_mm")),
-           **_standing(m.get("standing"))}
-    authority = {k: {"wrist_spread_m": v["wrist_spread_m"], "upright_frac": v["upright_frac"]}
-                 for k, v in (m.get("authority") or {}).items()
-                 if isinstance(v, dict) and "wrist_spread_m" in v}
-    if authority:  # per latent scale: both wrists' spread, the upright share (docs/prior.md)
-        out["authority"] = authority
-    return {**out, **compute(m)}
+def prior_headline(m: dict) -> dict[str, dict]:
+    """``distill_prior``: the student's imitation metrics (its gaps to the teacher are this
+    row against ``phc_x``'s), its authority at the task policy's sigma, the samples."""
+    return {"": {**pick(m, IMITATION), **_authority(m), **samples(m)}}
 
 
-def tabletop_headline(m: dict) -> dict:
-    """``train_oracle`` / ``train_tabletop``: Succ, E_pos, the pick-up rate and the pre-grasp
-    distance, the untrained policy's beside them, compute."""
-    return _with_untrained(m, TABLETOP)
+def tabletop_headline(m: dict) -> dict[str, dict]:
+    """``train_oracle`` / ``train_tabletop``: Succ, the pick-up rate, the pre-grasp distance
+    (mean and median), E_pos, the samples; the untrained policy's row."""
+    return _trained_untrained(m, TABLETOP)
 
 
-def _kitchen_splits(splits: dict) -> dict:
-    """``{<s>_scenes: {<o>_objects: Succ_search, Succ_grasp, Succ_traj, E_pos}, succ_drawer}``
-    of a ``{scenes: {objects: summary}}`` dict (``pdc.train.kitchen.evaluate_splits``);
-    Succ_drawer per scenes split from its training-objects summary (else its test-objects
-    one), as the report's drawer table reads it; skipped combinations left out."""
+def _kitchen_rows(splits: dict, extra: dict) -> dict[str, dict]:
+    """One row per ``<scenes>_<objects>`` split of a ``{scenes: {objects: summary}}`` dict
+    (``pdc.train.kitchen.evaluate_splits``): Succ_search, Succ_grasp, Succ_traj, E_pos,
+    Succ_drawer, then ``extra``; a combination skipped or missing gives an empty row."""
     out = {}
     for scenes in SPLITS:
-        block, drawer = {}, {}
         for objects in SPLITS:
             s = (splits.get(f"{scenes}_scenes") or {}).get(f"{objects}_objects")
-            if not isinstance(s, dict) or "skipped" in s or s.get("status", "ok") != "ok":
-                continue
-            block[f"{objects}_objects"] = pick(s, KITCHEN)
-            if not drawer and "succ_drawer" in s:
-                drawer = {"succ_drawer": s["succ_drawer"]}
-        block.update(drawer)
-        if block:
-            out[f"{scenes}_scenes"] = block
+            ok = isinstance(s, dict) and "skipped" not in s and s.get("status", "ok") == "ok"
+            out[f"{scenes}_{objects}"] = {**pick(s, KITCHEN), **extra} if ok else {}
     return out
 
 
-def kitchen_headline(m: dict) -> dict:
-    """``train_kitchen``: the paper's Table 2 (Succ_search, Succ_grasp, Succ_traj, E_pos for
-    training / test kitchens x objects; Succ_drawer per kitchen split), compute. The warm
-    start's figures stay in the details (``warm_start``)."""
-    return {**_kitchen_splits(m), **compute(m)}
+def kitchen_headline(m: dict) -> dict[str, dict]:
+    """``train_kitchen``: the paper's Table 2 (Succ_search, Succ_grasp, Succ_traj, E_pos,
+    Succ_drawer), one row per training / test kitchens x objects, each with the samples. The
+    warm start's figures stay in the details (``warm_start``)."""
+    return _kitchen_rows(m, samples(m))
 
 
-def motions_headline(stats: dict) -> dict:
-    """``retarget``: clips read and kept, frames."""
-    return pick(stats, ("clips_read", "clips_kept", "frames"))
+def motions_headline(stats: dict) -> dict[str, dict]:
+    """``retarget``: the clips kept (read, dropped, frames and the rest in ``stats.json``)."""
+    return {"": pick(stats, {"clips_kept": "kept"})}
 
 
-def pregrasps_headline(stats: dict) -> dict:
-    """``extract_pregrasps``: sequences read and kept (pre-grasps), objects."""
-    return pick(stats, ("sequences_read", "sequences", "objects"))
+def pregrasps_headline(stats: dict) -> dict[str, dict]:
+    """``extract_pregrasps``: the sequences kept (pre-grasps; the rest in ``stats.json``)."""
+    return {"": pick(stats, {"sequences": "kept"})}
 
 
-def kitchens_headline(stats: dict) -> dict:
-    """``synth_kitchens``: scenes, drawers, doors."""
-    return pick(stats, ("scenes", "drawers", "doors"))
+def kitchens_headline(stats: dict) -> dict[str, dict]:
+    """``synth_kitchens``: the scenes kept (drawers, doors and the rest in ``stats.json``)."""
+    return {"": pick(stats, {"scenes": "kept"})}
 
 
-# -- the evaluate stage (one block per model folder) --------------------------------------------
-def _samples(m: dict) -> dict:
-    c = m.get("compute") or {}
-    return {"samples": c["samples"]} if "samples" in c else {}
+# -- the evaluate stage -------------------------------------------------------------------------
+def _compute(m: dict) -> dict:
+    return samples(m.get("compute"))
 
 
-def eval_imitation_headline(m: dict) -> dict:
-    return {**pick(m.get("summary"), IMITATION), **_samples(m)}
+def eval_imitation_rows(models: dict) -> dict[str, dict]:
+    m = models.get("phc_x")
+    return {"": {**pick(m.get("summary"), IMITATION), **_compute(m)}} if m else {}
 
 
-def eval_prior_headline(m: dict) -> dict:
-    return {**_standing(m.get("standing")), **_samples(m)}
+def eval_prior_rows(models: dict) -> dict[str, dict]:
+    m = models.get("pulse_x")
+    return {"": {**pick(m.get("summary"), IMITATION), **_standing(m.get("standing")),
+                 **_compute(m)}} if m else {}
 
 
-def eval_tabletop_headline(m: dict) -> dict:
+def eval_tabletop_rows(models: dict) -> dict[str, dict]:
+    """One row per model folder and object split: ``<modality>_<split>`` (the folder's name
+    without ``tabletop_``), the tabletop columns and the samples."""
     out = {}
-    for split, s in (m.get("splits") or {}).items():
-        if isinstance(s, dict) and s.get("status", "ok") == "ok":
-            out[split] = pick(s, TABLETOP_EVAL)
-    return {**out, **_samples(m)}
+    for name, m in models.items():
+        for split in SPLITS:
+            s = (m.get("splits") or {}).get(split)
+            ok = isinstance(s, dict) and s.get("status", "ok") == "ok"
+            out[f"{name.removeprefix('tabletop_')}_{split}"] = \
+                {**pick(s, TABLETOP), **_compute(m)} if ok else {}
+    return out
 
 
-def eval_kitchen_headline(m: dict) -> dict:
-    return {**_kitchen_splits(m.get("splits") or {}), **_samples(m)}
+def eval_kitchen_rows(models: dict) -> dict[str, dict]:
+    m = models.get("kitchen")
+    return _kitchen_rows(m.get("splits") or {}, _compute(m)) if m else {}
 
 
-def generic_headline(m: dict) -> dict:
-    """A task without its own headline: its top-level numbers (no timing, no seed)."""
-    return {k: v for k, v in m.items() if isinstance(v, (int, float)) and not isinstance(v, bool)
-            and key_problem(k) is None}
+def generic_rows(models: dict) -> dict[str, dict]:
+    """A task without its own rows: per model folder, its top-level numbers under a column
+    name."""
+    return {name: {k: v for k, v in m.items() if k in COLUMNS and isinstance(v, numbers.Real)
+                   and not isinstance(v, bool)} for name, m in models.items()}
 
 
-EVAL_HEADLINES = {"imitation": eval_imitation_headline, "prior": eval_prior_headline,
-                  "tabletop": eval_tabletop_headline, "kitchen": eval_kitchen_headline}
-# tasks whose one model folder has a fixed name (``pdc/eval/tasks.py``): their headline is that
-# model's, not nested under its name, with the training stage's keys, so ``dvc metrics show``
-# puts ``metrics/kitchen.json`` and ``metrics/eval_kitchen.json`` in the same columns
-ONE_MODEL_TASKS = {"imitation": "phc_x", "prior": "pulse_x", "kitchen": "kitchen"}
+EVAL_ROWS = {"imitation": eval_imitation_rows, "prior": eval_prior_rows,
+             "tabletop": eval_tabletop_rows, "kitchen": eval_kitchen_rows}
 
 
-def eval_per_model(task: str) -> bool:
-    """Whether ``metrics/eval_<task>.json`` is keyed by model folder (each block held to
-    ``MAX_NUMBERS``), not one model's headline."""
-    return task not in ONE_MODEL_TASKS
-
-
-def eval_headline(task: dict) -> dict:
-    """An ``evaluate`` task's headline from its details (``metrics/eval_<task>_details.json``):
-    model folder -> that model's headline, or for a task of ``ONE_MODEL_TASKS`` that model's
-    headline itself; ``{}`` for a task not run."""
+def eval_headline(task: dict) -> dict[str, dict]:
+    """An ``evaluate`` task's rows from its details (``metrics/eval_<task>_details.json``):
+    row suffix -> row; ``{"": {}}`` for a task not run (an empty file)."""
     if task.get("status") != "ok":
-        return {}
-    name = task.get("task")
-    fn = EVAL_HEADLINES.get(name, generic_headline)
-    models = task.get("models") or {}
-    if not eval_per_model(name):
-        m = models.get(ONE_MODEL_TASKS[name])
-        return fn(m) if m is not None else {}
-    return {model: fn(m) for model, m in models.items()}
+        return {"": {}}
+    fn = EVAL_ROWS.get(task.get("task"), generic_rows)
+    return fn(task.get("models") or {}) or {"": {}}
 
 
-def write_eval_headline(path: str | Path, task: dict) -> Path:
-    """``eval_headline(task)``, checked (``check_headline``, per model where keyed by model)
-    and written."""
-    return write_headline(path, eval_headline(task), per_model=eval_per_model(task.get("task")))
+def write_eval_headline(path: str | Path, task: dict) -> list[Path]:
+    """``eval_headline(task)``'s rows, checked and written beside ``path``."""
+    return write_rows(path, eval_headline(task))

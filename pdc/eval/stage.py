@@ -3,13 +3,14 @@
 ``metrics/eval_<task>_details.json`` (``status``, ``seed``, ``models.<folder name>``: the
 task's metrics plus ``compute``, the training samples and hours, ``recording``, the metrics
 line of the recorded episodes, and ``seconds``), which the report reads, and
-``metrics/eval_<task>.json``, the DVC metrics: the headline numbers only, per model folder
-(the one model's alone for the imitation, prior and kitchen tasks:
-``pdc.eval.headline.eval_headline``). An MP4 and an MCAP log per policy; ``reports/report.md``.
+the DVC metrics: the headline rows, in the training stages' columns (``metrics/eval_<task>.json``
+for the imitation and prior tasks, ``metrics/eval_tabletop_<modality>_<split>.json`` and
+``metrics/eval_kitchen_<scenes>_<objects>.json``: ``pdc.eval.headline.eval_headline``). An MP4 and an MCAP log per policy; ``reports/report.md``.
 
 A task named in the params but not registered, or with no trained model, gets
-``{"status": "not run", "reason": ...}`` in its details file and an empty headline, so every
-declared file exists and the report says why.
+``{"status": "not run", "reason": ...}`` in its details file and an empty
+``metrics/eval_<task>.json``, and the report says why (under ``dvc repro`` every task runs: its
+model folders are the stage's dependencies).
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ from pathlib import Path
 import torch
 
 from pdc.eval.record import RecordConfig, record_episodes
-from pdc.eval.headline import details_pattern, write_eval_headline
+from pdc.eval.headline import details_path, details_pattern, write_eval_headline
 from pdc.eval.registry import EvalContext, EvaluateConfig, TaskNotAvailable, get_task
 from pdc.eval.report import load_evals, write_report
 from pdc.io import write_json
@@ -44,11 +45,12 @@ class EvaluatePaths:
 
 
 def training_compute(name: str, train_metrics: Path) -> dict:
-    """The compute a model's training stage used: ``samples`` and ``iterations`` from
-    ``<name>.json``, ``hours`` summed from the curve ``<name>_train.csv`` (collect + update
-    seconds of every iteration, so resumed runs count in full); None where missing."""
+    """The compute a model's training stage used: ``samples`` and ``iterations`` from its
+    details ``<name>_details.json``, ``hours`` summed from the curve ``<name>_train.csv``
+    (collect + update seconds of every iteration, so resumed runs count in full); None where
+    missing."""
     out = {"samples": None, "iterations": None, "hours": None}
-    path = train_metrics / f"{name}.json"
+    path = details_path(train_metrics / f"{name}.json")
     if path.is_file():
         m = json.loads(path.read_text())
         out["samples"], out["iterations"] = m.get("samples"), m.get("iterations")
