@@ -11,8 +11,8 @@ distill_prior:              # from models/phc_x_cpu (the imitator's long run)
     iterations: 240         # 123k samples: about 8 minutes on 2 cores (docs/prior.md)
     save_every: 20
     keep_checkpoints: 12
-train_oracle:               # through models/pulse_x_cpu (the prior's long run)
-  runner:
-    iterations: 1000        # 512k samples (25x the mini run): about 25 minutes on 2 cores
-    save_every: 100
+train_oracle:               # through models/pulse_x_cpu (the prior's long run), in its
+  runner:                   # residual basis as the mini run (params.yaml: env.latent_basis)
+    iterations: 2000        # 1.02M samples (50x the mini run): about 1 hour on 2 cores
+    save_every: 200
     keep_checkpoints: 10

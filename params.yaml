@@ -147,6 +147,7 @@ distill_prior:
     explore_steps: 30       # 1 s of latent noise, then the prior's mean to 5 s
     total_steps: 150
     fall_head_height: 0.9
+    basis: 8                # and in the residual basis' 8 directions (the oracle's actions)
     min_head_height: 1.3
 
 synth_kitchens:
@@ -195,6 +196,7 @@ train_oracle:
   env:
     split: train
     action_space: latent      # latent (PULSE-X) | joints (ablation)
+    latent_basis: 8           # act in the prior's 8 main residual directions (docs/prior.md)
     contact_start_s: 2.0
     carry_s: 2.0
     release_s: 1.0
@@ -215,14 +217,16 @@ train_oracle:
     gamma: 0.99
     lam: 0.95
     clip: 0.2
-    lr: 0.00005             # constant: adapted per minibatch it sank to 1.5e-6 (issue 17)
+    lr: 0.00015             # constant (adapted per minibatch it sank to 1.5e-6: issue 17);
+                            # KL ~0.02, clip fraction ~0.2 in the basis
     desired_kl: 0.0
     epochs: 4
     minibatches: 4
-    action_sigma: 0.36        # the paper's
+    action_sigma: 1.0         # in the basis: a typical residual per direction (the paper's
+                              # 0.36 is in raw latent units)
   runner:
-    iterations: 40
-    save_every: 10
+    iterations: 80            # 41k samples: about 2 minutes on 2 cores
+    save_every: 20
     keep_checkpoints: 2
     seed: 0
 

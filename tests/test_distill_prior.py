@@ -63,7 +63,7 @@ def _section(iterations: int, save_every: int, **over) -> dict:
                    "save_every": save_every, "keep_checkpoints": 2, "progress": False},
         "loss": {"kl_anneal_iterations": 4},
         "standing": {"num_steps": 30},
-        "authority": {"rollouts": 4, "total_steps": 40},
+        "authority": {"rollouts": 4, "total_steps": 40, "basis": 3},
     }
     section.update(over)
     return section
@@ -186,15 +186,27 @@ def test_stage_writes_model_metrics_and_standing_figures(teacher, mini_library, 
         a = m["authority"][key]
         assert set(a["wrist_spread_m"]) == {"L", "R"} and min(a["wrist_spread_m"].values()) > 0
         assert 0.0 <= a["upright_frac"] <= 1.0 and a["action_change_per_z"] > 0
-    headline = json.loads((tmp_path / "metrics.json").read_text())  # the task sigma's authority
-    task = m["authority"]["s0.36"]
+    headline = json.loads((tmp_path / "metrics.json").read_text())  # in the task's action space
+    assert m["authority"]["basis"]["dims"] == 3
+    task = m["authority"]["basis"]["s1"]
     assert (headline["wrist"], headline["upright"]) == rounded(
         (min(task["wrist_spread_m"].values()), task["upright_frac"]))
     # the details file is what the stage returns; the metrics file its headline
     assert json.loads((tmp_path / "metrics_details.json").read_text()) == json.loads(json.dumps(m))
     assert json.loads((tmp_path / "metrics.json").read_text()) == rounded(prior_headline(m)[""])
-    for name in ("pulse.pt", "config.json", "revision.txt", "eval_per_clip.json", "README.md"):
+    for name in ("pulse.pt", "config.json", "revision.txt", "eval_per_clip.json", "README.md",
+                 "residual_basis.pt"):
         assert (model / name).is_file(), name
+    # the residual basis of the student's own evaluation rollout: one residual per env step
+    basis = torch.load(model / "residual_basis.pt", weights_only=True)
+    assert basis["clips"] == m["clips"] and basis["steps"] >= m["clips"]
+    assert torch.all(basis["scales"][:-1] >= basis["scales"][1:]) and basis["scales"][0] > 0
+    assert m["residual_basis"]["explained"][-1] <= 1.0 + 1e-6
+    latent = LatentActions.load(model, basis=3)
+    assert latent.latent_dim == 3 and latent.basis.shape == (3, 8)
+    from pdc.envs import residual_basis  # the tool measures a finished prior the same way
+    again = residual_basis.measure(model, mini_library, num_envs=4)
+    assert again["clips"] == basis["clips"] and again["pulse_sha256"] == basis["pulse_sha256"]
     latent = LatentActions.load(model)
     assert (latent.latent_dim, latent.act_dim) == (8, 153)
     resolved = json.loads((model / "config.json").read_text())

@@ -222,6 +222,11 @@ def test_each_row_holds_the_details_figures_under_their_column():
     # the prior: the student's imitation, its authority at the task policy's sigma (the first)
     assert d["distill_prior"][""] == {**d["train_imitator"][""], "wrist": 0.002209,
                                       "upright": 1.0}
+    # measured in the residual basis too: the basis' figures at sigma 1 (the oracle's actions)
+    fn, details = _stage_details()["distill_prior"]
+    details["authority"]["basis"] = {"dims": 8, "s0.36": AUTHORITY["s0.36"], "s1": {
+        "upright_frac": 0.9375, "wrist_spread_m": {"L": 0.047, "R": 0.045}}}
+    assert (fn(details)[""]["wrist"], fn(details)[""]["upright"]) == (0.045, 0.9375)
     assert d["train_oracle"][""] == {"succ": 0.0, "pick": 0.0, "d_pre": 0.65, "d_med": 0.6512,
                                      "e_pos": None, "samples": 153600}
     assert set(d["train_oracle"]["untrained"]) == {"succ", "pick", "d_pre", "d_med", "e_pos"}

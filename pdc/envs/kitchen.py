@@ -51,6 +51,7 @@ class KitchenConfig:
     num_envs: int = 16                # per scene (a ``MultiSceneEnv`` holds one env per scene)
     split: str = "train"              # the objects' split
     action_space: str = "latent"      # latent (PULSE-X) | joints
+    latent_basis: int = 0             # >0: act in that many residual-basis directions
     contact_start_s: float = 5.0      # search and reach: pick the target up by then
     carry_s: float = 4.0              # carry it along the marker
     release_s: float = 1.0            # let go; a segment is 10 s (300 frames) in all

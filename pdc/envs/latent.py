@@ -65,24 +65,40 @@ class LatentActions:
     """PULSE-X's frozen prior and decoder as an action space (not an ``nn.Module``: its weights
     never join a task policy's parameters or optimiser).
 
-    ``latent_dim`` (48), ``act_dim`` (153), ``proprio_dim`` (868), ``action_scale``.
+    ``latent_dim`` (48, or the basis' rows: the task policy's action size), ``act_dim`` (153),
+    ``proprio_dim`` (868), ``action_scale``. ``basis`` [k, 48]: the task's action ``a`` [k] is
+    the residual ``a @ basis`` (``pdc.envs.residual_basis``); None: the residual itself.
     """
 
-    def __init__(self, model: Pulse, action_scale: float = 1.0):
+    def __init__(self, model: Pulse, action_scale: float = 1.0,
+                 basis: torch.Tensor | None = None):
         self.model = model.eval()
         self.model.requires_grad_(False)
-        self.latent_dim, self.act_dim = model.latent_dim, model.act_dim
+        if basis is not None and (basis.ndim != 2 or basis.shape[1] != model.latent_dim):
+            raise ValueError(f"basis of shape {tuple(basis.shape)}: expected [k, "
+                             f"{model.latent_dim}]")
+        self.basis = basis
+        self.latent_dim = model.latent_dim if basis is None else int(basis.shape[0])
+        self.act_dim = model.act_dim
         self.proprio_dim = model.proprio_dim
         self.action_scale = float(action_scale)
 
     @classmethod
     def load(cls, folder: str | Path = "models/pulse_x",
-             device: str | torch.device = "cpu") -> "LatentActions":
+             device: str | torch.device = "cpu", basis: int = 0) -> "LatentActions":
+        """The prior of model folder ``folder``; ``basis`` k > 0: acting in the first k
+        directions of its residual basis (``<folder>/residual_basis.pt``)."""
         model, resolved = load_pulse(folder, device)
-        return cls(model, resolved["pulse"].get("action_scale", 1.0))
+        rows = None
+        if basis:
+            from pdc.envs import residual_basis
+            rows = residual_basis.load(Path(folder), basis).to(device)
+        return cls(model, resolved["pulse"].get("action_scale", 1.0), rows)
 
     def to(self, device: str | torch.device) -> "LatentActions":
         self.model.to(device)
+        if self.basis is not None:
+            self.basis = self.basis.to(device)
         return self
 
     @torch.no_grad()
@@ -92,10 +108,13 @@ class LatentActions:
 
     @torch.no_grad()
     def actions(self, proprio: torch.Tensor, z_task: torch.Tensor) -> torch.Tensor:
-        """[N, act_dim] = D(s_p, mu_p(s_p) + z_task); proprio [N, 868], z_task [N, latent_dim].
-        No gradient flows (the action is a function of the env's state and the sampled
-        latent action, as PPO treats it)."""
+        """[N, act_dim] = D(s_p, mu_p(s_p) + z_task); proprio [N, 868], z_task [N, latent_dim]
+        (with a basis: ``z_task @ basis``). No gradient flows (the action is a function of the
+        env's state and the sampled latent action, as PPO treats it)."""
         if z_task.shape[-1] != self.latent_dim:
             raise ValueError(f"z_task has {z_task.shape[-1]} numbers, the latent {self.latent_dim}")
-        z = self.model.prior_dist(proprio).mean + z_task.to(proprio.dtype)
+        z_task = z_task.to(proprio.dtype)
+        if self.basis is not None:
+            z_task = z_task @ self.basis
+        z = self.model.prior_dist(proprio).mean + z_task
         return self.model.decode(proprio, z)

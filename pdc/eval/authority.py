@@ -54,6 +54,7 @@ class AuthorityConfig:
     total_steps: int = 150  # 5 s in all: upright after it
     fall_head_height: float = 0.9  # m
     min_head_height: float = 1.3  # m: a start's head above this
+    basis: int = 0  # >0: measured again with that many residual-basis directions as the action
 
 
 def standing_proprio(lib: MotionLibrary, num_envs: int, min_head_height: float = 1.3
@@ -157,9 +158,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--rollouts", type=int, default=8, help="closed loop: envs per start")
     p.add_argument("--starts", type=int, default=2, help="closed loop: standing starts")
     p.add_argument("--sigmas", type=float, nargs="+", default=[0.36, 1.0])
+    p.add_argument("--basis", type=int, default=0, help="act in the first K directions of "
+                   "the prior's residual basis (pdc.envs.residual_basis); 0: the raw latent")
     args = p.parse_args(argv)
     lib = MotionLibrary.load(args.motions)
-    latent = LatentActions.load(args.prior)
+    latent = LatentActions.load(args.prior, basis=args.basis)
     proprio, half_range = standing_proprio(lib, args.envs)
     out = action_authority(latent, proprio, half_range, seed=args.seed)
     out["closed_loop"] = rollout_authority(latent, lib, args.sigmas, args.rollouts,

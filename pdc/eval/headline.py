@@ -46,7 +46,7 @@ COLUMNS = {
     "acc": "E_acc (mm/frame^2): acceleration error",
     "vel": "E_vel (mm/frame): velocity error",
     "wrist": "authority: spread (std across rollouts) of a wrist's position after 1 s of "
-             "prior latents at the task policy's sigma, the smaller of the two wrists (m)",
+             "latents in the task policy's action space, the smaller of the two wrists (m)",
     "upright": "share of rollouts still upright after 5 s of prior latents",
     "pick": "pick-up rate",
     "d_pre": "mean hand-to-pre-grasp distance at contact start (m)",
@@ -213,13 +213,19 @@ def _trained_untrained(m: dict, names: dict[str, str]) -> dict[str, dict]:
 
 
 def _authority(m: dict) -> dict:
-    """The closed-loop authority at the first latent scale (the task policy's sigma; every
-    scale and both wrists stay in the details): the smaller wrist spread, the upright share."""
-    scales = [v for v in (m.get("authority") or {}).values()
-              if isinstance(v, dict) and "wrist_spread_m" in v]
-    if not scales:
-        return {}
-    a = scales[0]
+    """The closed-loop authority in the task policy's action space (every scale and both
+    wrists stay in the details): the smaller wrist spread and the upright share, in the
+    residual basis at sigma 1 (a typical residual per direction) when it was measured there,
+    else in the raw latent at the first scale (the raw task policy's sigma)."""
+    authority = m.get("authority") or {}
+    in_basis = authority.get("basis") or {}
+    if isinstance(in_basis.get("s1"), dict) and "wrist_spread_m" in in_basis["s1"]:
+        return _spread(in_basis["s1"])
+    scales = [v for v in authority.values() if isinstance(v, dict) and "wrist_spread_m" in v]
+    return _spread(scales[0]) if scales else {}
+
+
+def _spread(a: dict) -> dict:
     return {"wrist": min(a["wrist_spread_m"].values()), "upright": a.get("upright_frac")}
 
 

@@ -101,7 +101,8 @@ def load_task_inputs(cfg: TrainKitchenConfig, inputs: KitchenPaths
     for path, stage in ((inputs.motions, "retarget"), (inputs.prior / "pulse.pt", "distill_prior")):
         if not Path(path).is_file():
             raise FileNotFoundError(f"{path}: missing (run `dvc repro {stage}`)")
-    latent = LatentActions.load(inputs.prior) if cfg.env.action_space == "latent" else None
+    latent = LatentActions.load(inputs.prior, basis=cfg.env.latent_basis) \
+        if cfg.env.action_space == "latent" else None
     return MotionLibrary.load(inputs.motions), latent
 
 

@@ -123,7 +123,8 @@ def make_tabletop_env(env_cfg: TabletopConfig, num_envs: int, substeps: int, num
             raise FileNotFoundError(f"{path}: missing (run `dvc repro {stage}`)")
     scene = build_tabletop_scene(inputs.scene, inputs.objects, inputs.pregrasps, env_cfg.split)
     library = MotionLibrary.load(inputs.motions)
-    latent = LatentActions.load(inputs.prior) if env_cfg.action_space == "latent" else None
+    latent = LatentActions.load(inputs.prior, basis=env_cfg.latent_basis) \
+        if env_cfg.action_space == "latent" else None
     sim = make_simulator(sim_backend, scene.model, num_envs, substeps=substeps,
                          num_threads=num_threads or None,
                          device=distributed.sim_device(sim_backend, sim_device) or None)

@@ -39,6 +39,7 @@ from pdc.data.motionlib import MotionLibrary
 from pdc.envs.reference_noise import (ReferenceFK, arm_dofs, perturbed_reference,
                                       smooth_offsets)
 from pdc.envs.latent import LatentActions, split_imitation_obs
+from pdc.envs import residual_basis
 from pdc.eval.authority import AuthorityConfig, rollout_authority
 from pdc.eval.headline import prior_headline, write_metrics
 from pdc.eval.imitation import evaluate_imitation
@@ -433,9 +434,11 @@ def distill_prior(cfg: DistillPriorConfig, paths: PriorPaths) -> dict | None:
     trainer.restore_reference()  # evaluate on the library, from the reference, PHC's termination
     env.cfg = dataclasses.replace(env.cfg, reset_pose_noise=0.0,
                                   termination_distance=resolved["teacher_termination_distance"])
-    student = evaluate_imitation(env, lambda obs: model(*split_imitation_obs(obs)))
+    recorder = residual_basis.ResidualRecorder(model)  # the student, recording its residuals
+    student = evaluate_imitation(env, recorder)
     teacher_eval = evaluate_imitation(env, teacher.action_mean)
     save_pulse(paths.model_dir, model, resolved)
+    basis = residual_basis.save(paths.model_dir, recorder.deltas(), student["summary"]["clips"])
     latent = LatentActions.load(paths.model_dir)  # the saved artifact, as downstream tasks see it
     standing = standing_comparison(env, latent, library, cfg.standing,
                                    torch.Generator().manual_seed(cfg.seed))
@@ -443,9 +446,16 @@ def distill_prior(cfg: DistillPriorConfig, paths: PriorPaths) -> dict | None:
     authority = rollout_authority(latent, library, a.sigmas, a.rollouts, a.starts,
                                   a.explore_steps, a.total_steps, a.fall_head_height,
                                   a.min_head_height, seed=cfg.seed)
+    if a.basis:  # in the task policy's residual-basis action space (pdc.envs.residual_basis)
+        in_basis = LatentActions.load(paths.model_dir, basis=min(a.basis, model.latent_dim))
+        authority["basis"] = {"dims": in_basis.latent_dim, **rollout_authority(
+            in_basis, library, a.sigmas, a.rollouts, a.starts, a.explore_steps, a.total_steps,
+            a.fall_head_height, a.min_head_height, seed=cfg.seed)}
     s, t = student["summary"], teacher_eval["summary"]
     metrics = {**s, "teacher": t, **imitation_gaps(s, t), "standing": standing,
                "authority": authority,
+               "residual_basis": {"steps": basis["steps"], "scales": basis["scales"][:8].tolist(),
+                                  "explained": basis["explained"][:8].tolist()},
                "iterations": trainer.iteration, "samples": trainer.samples,
                "train_seconds_this_run": round(train_seconds, 1),
                "unstable_resets": env.sim.num_unstable}
