@@ -175,6 +175,7 @@ stages:
       - pdc/train/policy_io.py
       - pdc/train/provenance.py
       - pdc/envs/latent.py
+      - pdc/envs/residual_basis.py
       - pdc/envs/reference_noise.py
       - pdc/envs/imitation.py
       - pdc/envs/imitation_terms.py
@@ -246,6 +247,7 @@ stages:
       - pdc/envs/tabletop_view.py
       - pdc/envs/schedule.py
       - pdc/envs/latent.py
+      - pdc/envs/residual_basis.py
       - pdc/envs/observations.py
       - pdc/envs/terms.py
       - pdc/eval/tabletop.py
@@ -324,6 +326,7 @@ stages:
       - pdc/envs/tabletop_visual.py
       - pdc/envs/schedule.py
       - pdc/envs/latent.py
+      - pdc/envs/residual_basis.py
       - pdc/envs/observations.py
       - pdc/envs/terms.py
       - pdc/eval/tabletop.py
@@ -410,6 +413,7 @@ stages:
       - pdc/envs/tabletop_visual.py
       - pdc/envs/schedule.py
       - pdc/envs/latent.py
+      - pdc/envs/residual_basis.py
       - pdc/envs/observations.py
       - pdc/envs/terms.py
       - pdc/eval/tabletop.py

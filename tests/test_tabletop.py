@@ -16,6 +16,7 @@ from test_objects import stage  # noqa: F401  (the shared extract_pregrasps run,
 from pdc.config import from_dict
 from pdc.envs.latent import IMITATION_GOAL_DIM, PROPRIO_DIM
 from pdc.envs.tabletop import HEAD, TabletopConfig
+from pdc.envs import residual_basis
 from pdc.models.pulse import Pulse, PulseConfig, save_pulse
 from pdc.scenes.config import SynthKitchensConfig
 from pdc.scenes.config import TabletopConfig as TableScene
@@ -31,6 +32,10 @@ def inputs(stage, mini_library, tmp_path_factory) -> TabletopPaths:  # noqa: F81
                   PulseConfig(encoder_hidden=(32,), decoder_hidden=(32,), prior_hidden=(32,)),
                   torch.Generator().manual_seed(0))
     save_pulse(root / "pulse_x", pulse, {"pulse": {"action_scale": 1.0}})
+    # a residual basis as distill_prior writes one (params.yaml's oracle acts in it)
+    deltas = np.random.default_rng(0).normal(size=(200, pulse.latent_dim)) * np.geomspace(
+        3.0, 0.1, pulse.latent_dim)
+    residual_basis.save(root / "pulse_x", deltas, clips=1)
     return TabletopPaths(scene=root / "tabletop", objects=stage["objects"],
                          pregrasps=stage["pregrasps"] / "pregrasps.npz", motions=mini_library,
                          prior=root / "pulse_x")

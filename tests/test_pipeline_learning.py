@@ -1,0 +1,33 @@
+"""Learning checks on the mini pipeline's own results (``dvc repro``, the seeds of
+params.yaml): in ``make test`` they check the results in the checkout, and ``.ci/run`` runs them
+again after its ``make run``, on the results it has just produced.
+
+Issue 7's remaining check: the state oracle approaches the pre-grasp better than its untrained
+policy. Its margins hold across seeds: acting in the prior's residual basis, 80 iterations of the
+mini params gave 0.79 and 0.86 of the untrained mean distance for seeds 0 and 1, and 0.84 and
+0.91 of its median (docs/prior.md), so the check asks for 0.9 and 0.95.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+# trained / untrained pre-grasp distance at contact start, at most: mean, median
+ORACLE_MARGIN = {"d_pre": 0.9, "d_med": 0.95}
+
+
+def _row(name: str) -> dict:
+    path = ROOT / "metrics" / f"{name}.json"
+    if not path.is_file():
+        pytest.skip(f"{path.relative_to(ROOT)} not generated yet (dvc repro)")
+    return json.loads(path.read_text())
+
+
+@pytest.mark.parametrize("column", ["d_pre", "d_med"])
+def test_the_state_oracle_approaches_better_than_untrained(column):
+    trained, untrained = _row("tabletop_state"), _row("tabletop_state_untrained")
+    assert trained[column] <= ORACLE_MARGIN[column] * untrained[column], (trained, untrained)
