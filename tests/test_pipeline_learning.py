@@ -4,8 +4,8 @@ again after its ``make run``, on the results it has just produced.
 
 Issue 7's remaining check: the state oracle approaches the pre-grasp better than its untrained
 policy. Its margins hold across seeds: acting in the prior's residual basis, 80 iterations of the
-mini params gave 0.79 and 0.86 of the untrained mean distance for seeds 0 and 1, and 0.84 and
-0.91 of its median (docs/prior.md), so the check asks for 0.9 and 0.95.
+mini params gave 0.79, 0.86 and 0.81 of the untrained mean distance for seeds 0, 1 and 2, and
+0.84, 0.91 and 0.78 of its median (docs/prior.md), so the check asks for 0.9 and 0.95.
 """
 
 from __future__ import annotations
