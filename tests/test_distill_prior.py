@@ -277,6 +277,27 @@ def test_resume_accepts_a_param_added_since_at_its_default(tmp_path):
         check_resumable(tmp_path, changed)
 
 
+def test_changed_params_restart_the_run_when_asked(tmp_path, monkeypatch):
+    """``PDC_ON_CHANGED_PARAMS=restart`` (a ``dvc exp run -S`` ablation): the old run's
+    checkpoints go and the new run starts over; the same params still resume."""
+    from pdc.rl.checkpoint import latest_checkpoint, save_checkpoint
+    from pdc.train.resume import check_resumable
+    cfg = from_dict(TrainImitatorConfig, {"num_envs": 2})
+    save_checkpoint(tmp_path, 1, {"config": {"train_imitator": dataclasses.asdict(cfg)}}, 2)
+    (tmp_path / "history.csv").write_text("iteration\n1\n")
+    monkeypatch.setenv("PDC_ON_CHANGED_PARAMS", "restart")
+    check_resumable(tmp_path, cfg)  # same params: kept, resumed
+    assert latest_checkpoint(tmp_path) is not None
+    check_resumable(tmp_path, from_dict(TrainImitatorConfig, {"num_envs": 2, "env": {
+        "reset_pose_noise": 0.1}}))
+    assert tmp_path.is_dir() and not list(tmp_path.iterdir())  # started over
+    monkeypatch.setenv("PDC_ON_CHANGED_PARAMS", "refuse")
+    save_checkpoint(tmp_path, 1, {"config": {"train_imitator": dataclasses.asdict(cfg)}}, 2)
+    with pytest.raises(CheckpointMismatch, match="PDC_ON_CHANGED_PARAMS=restart"):
+        check_resumable(tmp_path, from_dict(TrainImitatorConfig, {"num_envs": 3, "env": {
+            "reset_pose_noise": 0.1}}))
+
+
 def test_cpu_run_prior_distils_from_the_imitators_long_run(teacher, mini_library, tmp_path):
     """``python -m pdc.tools.cpu_run distill_prior`` at a tiny size: the student learns from
     ``models/phc_x_cpu`` under the root, in its own folders; every kept checkpoint's student is

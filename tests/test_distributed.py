@@ -108,7 +108,7 @@ def test_two_process_stage_logs_once_and_every_rank_resumes_after_a_kill(mini_li
     out, _ = proc.communicate(timeout=300)
     assert proc.returncode == 0, out
     assert out.count(f"resumed from {folder / f'ckpt_{left:06d}.pt'}") == 2  # both ranks
-    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    metrics = json.loads((tmp_path / "metrics_details.json").read_text())  # every figure
     assert metrics["iterations"] == iterations
     assert metrics["samples"] == iterations * samples_per_it
     rows = list(csv.DictReader((folder / "history.csv").open()))
@@ -203,7 +203,7 @@ def test_two_process_distillation_resumes_on_every_rank_after_a_kill(mini_librar
     out, _ = proc.communicate(timeout=300)
     assert proc.returncode == 0, out
     assert out.count(f"resumed from {folder / f'ckpt_{left:06d}.pt'}") == 2  # both ranks
-    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    metrics = json.loads((tmp_path / "metrics_details.json").read_text())  # every figure
     assert metrics["iterations"] == iterations
     assert metrics["samples"] == iterations * 2 * 4 * 8  # 2 ranks x 4 envs x horizon 8
     rows = list(csv.DictReader((folder / "history.csv").open()))

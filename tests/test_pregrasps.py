@@ -223,8 +223,7 @@ def test_stage_script_runs_by_hand(stage, tmp_path, capsys):  # noqa: F811
                       "--params", str(tmp_path / "params.yaml")])
     out = capsys.readouterr().out
     assert rc == 0 and "5 pre-grasps (2 right, 2 left, 1 both)" in out and "5 from the cache" in out
-    assert json.loads((tmp_path / "m.json").read_text()) == {"sequences_read": 5, "sequences": 5,
-                                                            "objects": 5}
+    assert json.loads((tmp_path / "m.json").read_text()) == {"kept": 5}  # the headline row
     assert (tmp_path / "p" / "pregrasps.npz").read_bytes() == \
         (stage["pregrasps"] / "pregrasps.npz").read_bytes()
     assert module.main(["--grab", str(tmp_path / "nothing"), "--objects-out", str(tmp_path / "o"),

@@ -104,6 +104,7 @@ def train_imitator(cfg: TrainImitatorConfig, paths: ImitatorPaths) -> dict | Non
     log.info("exploration noise on the PD targets: median %.3f rad (joints %.3f to %.3f)",
              noise["median"], noise["min"], noise["max"])
 
+    check_resumable(paths.checkpoints, cfg)  # before anything is written there
     untrained_path = paths.checkpoints / "untrained_metrics.json"
     if main and not untrained_path.exists():  # measured once, before training, to compare
         write_json(untrained_path, evaluate_imitation(env, deterministic(policy))["summary"])

@@ -40,6 +40,7 @@ from pdc.sim.factory import make_simulator
 from pdc.train.oracle import OutputPaths, train_resumable
 from pdc.train.policy_io import copy_history, save_policy
 from pdc.train.provenance import git_revision
+from pdc.train.resume import check_resumable
 from pdc.train.tabletop import (evaluator, load_tabletop_policy, log_frames,
                                 use_render_backend)
 
@@ -195,6 +196,7 @@ def train_kitchen(cfg: TrainKitchenConfig, inputs: KitchenPaths, out: OutputPath
                          f"/ acts {tabletop['act_dim']}, the kitchen gives {env.obs_dim} / "
                          f"{env.act_dim}")
     out.checkpoints.mkdir(parents=True, exist_ok=True)
+    check_resumable(out.checkpoints, cfg, "train_kitchen")  # before anything is written there
     before_path = out.checkpoints / "warm_start_metrics.json"
     if main and not before_path.exists():  # the tabletop policy here, before kitchen training
         policy.eval()

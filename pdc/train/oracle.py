@@ -175,6 +175,7 @@ def train_oracle(cfg: TrainOracleConfig, inputs: TabletopPaths, out: OutputPaths
     if cfg.env.action_space == "joints" and cfg.init_mean_pose:
         policy.set_action_bias(torch.from_numpy(env.mean_pose_action()).float())
     out.checkpoints.mkdir(parents=True, exist_ok=True)
+    check_resumable(out.checkpoints, cfg, "train_oracle")  # before anything is written there
     untrained_path = out.checkpoints / "untrained_metrics.json"
     if main and not untrained_path.exists():  # measured once, before training, to compare
         result = evaluate_tabletop(env, deterministic(policy), cfg.eval_rounds, cfg.eval_seed)

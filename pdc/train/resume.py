@@ -1,12 +1,25 @@
-"""Resuming a training stage: refuse to continue a checkpoint folder under other params."""
+"""Resuming a training stage: refuse to continue a checkpoint folder under other params.
+
+``PDC_ON_CHANGED_PARAMS=restart`` in the environment starts such a run over instead (the
+folder's old checkpoints are deleted, with a warning): what an ablation needs, ``dvc exp run
+-S <stage>.<param>=...``, since DVC restores a stage's persistent checkpoint folder before it
+runs the experiment (README, "Comparing runs").
+"""
 
 from __future__ import annotations
 
 import dataclasses
 import json
+import logging
+import os
+import shutil
 from pathlib import Path
 
 from pdc.rl.checkpoint import latest_checkpoint, load_checkpoint
+
+
+log = logging.getLogger(__name__)
+ENV = "PDC_ON_CHANGED_PARAMS"  # "restart": start a run of other params over; else refuse
 
 
 class CheckpointMismatch(RuntimeError):
@@ -43,7 +56,16 @@ def check_resumable(folder: Path, cfg, section: str = "train_imitator") -> None:
     changed = sorted(k for k in set(old) | set(new)
                      if old.get(k) != new.get(k) and k not in _RESUMABLE_CHANGES
                      and not (k not in old and new.get(k) == default.get(k)))
+    import torch.distributed as dist
+    several = dist.is_available() and dist.is_initialized() and dist.get_world_size() > 1
+    if changed and os.environ.get(ENV, "refuse") == "restart" and not several:
+        log.warning("%s: its checkpoints were trained with other params (%s); %s=restart: "
+                    "deleting them and starting over", folder, ", ".join(changed), ENV)
+        shutil.rmtree(folder)
+        Path(folder).mkdir(parents=True)
+        return
     if changed:
         raise CheckpointMismatch(
             f"{folder}: its checkpoints were trained with other params ({', '.join(changed)}); "
-            "delete the folder to start over, or restore those params to continue that run")
+            f"delete the folder to start over (or set {ENV}=restart, as for `dvc exp run -S`), "
+            "or restore those params to continue that run")

@@ -33,6 +33,7 @@ from pdc.train.oracle import (OutputPaths, TabletopPaths, make_tabletop_env, tra
                               write_outputs)
 from pdc.train.policy_io import load_policy
 from pdc.train.provenance import git_revision
+from pdc.train.resume import check_resumable
 
 def _visual_ppo() -> PPOConfig:
     return PPOConfig(action_sigma=0.36, lr=2e-5, gamma=0.99, clip=0.2, seq_len=16)
@@ -116,6 +117,7 @@ def train_tabletop(cfg: TrainTabletopConfig, inputs: TabletopPaths, out: OutputP
     if cfg.env.action_space == "joints" and cfg.init_mean_pose:
         policy.set_action_bias(torch.from_numpy(env.env.mean_pose_action()).float())
     out.checkpoints.mkdir(parents=True, exist_ok=True)
+    check_resumable(out.checkpoints, cfg, "train_tabletop")  # before anything is written there
     untrained_path = out.checkpoints / "untrained_metrics.json"
     if main and not untrained_path.exists():  # measured once, before training, to compare
         result = evaluate_tabletop(env, evaluator(policy, env.num_envs), cfg.eval_rounds,
