@@ -23,7 +23,6 @@ File: ``<prior>/residual_basis.pt``: ``{"vectors" [48, 48] (rows: U^T), "scales"
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import hashlib
 import json
 import logging
@@ -101,11 +100,10 @@ def measure(prior: Path, motions: Path, teacher: Path | None = None,
     unless ``teacher``; absolute actions, no reset noise), written to
     ``<prior>/residual_basis.pt``; returns it. ``distill_prior`` writes the same at the end of
     its evaluation."""
-    from pdc.config import from_dict
     from pdc.data.motionlib import MotionLibrary
     from pdc.eval.imitation import evaluate_imitation
     from pdc.models.pulse import load_pulse
-    from pdc.train.imitator import TrainImitatorConfig, make_env
+    from pdc.train.imitator import model_env
 
     prior = Path(prior)
     model, resolved = load_pulse(prior)
@@ -113,10 +111,7 @@ def measure(prior: Path, motions: Path, teacher: Path | None = None,
     if not (teacher / "config.json").is_file():
         raise FileNotFoundError(f"{teacher / 'config.json'}: the prior's teacher is missing "
                                 "(pass --teacher)")
-    tcfg = from_dict(TrainImitatorConfig, json.loads(
-        (teacher / "config.json").read_text())["train_imitator"], f"{teacher}/config.json")
-    env = make_env(dataclasses.replace(tcfg, num_envs=num_envs, env=dataclasses.replace(
-        tcfg.env, residual_actions=False, reset_pose_noise=0.0)), MotionLibrary.load(motions))
+    env, _ = model_env(teacher, MotionLibrary.load(motions), num_envs, absolute=True)
     recorder = ResidualRecorder(model)
     try:
         summary = evaluate_imitation(env, recorder)["summary"]

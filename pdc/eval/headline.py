@@ -178,22 +178,29 @@ def write_headline(path: str | Path, headline: dict) -> Path:
     return write_json(path, rounded(check_headline(headline, path)))
 
 
+def _checked(metrics: str | Path, rows: dict[str, dict]) -> list[tuple[Path, dict]]:
+    """(file, row) of every row of ``rows`` (suffix -> row), each checked."""
+    return [(path, check_headline(headline, path)) for path, headline in
+            ((row_path(metrics, row), headline) for row, headline in rows.items())]
+
+
+def _write(checked: list[tuple[Path, dict]]) -> list[Path]:
+    return [write_json(path, rounded(headline)) for path, headline in checked]
+
+
 def write_rows(metrics: str | Path, rows: dict[str, dict]) -> list[Path]:
     """Every row of ``rows`` (suffix -> row) at ``row_path(metrics, suffix)``, all checked
     before the first is written (so a bad row leaves the old files as they were)."""
-    for row, headline in rows.items():
-        check_headline(headline, row_path(metrics, row))
-    return [write_headline(row_path(metrics, row), headline) for row, headline in rows.items()]
+    return _write(_checked(metrics, rows))
 
 
 def write_metrics(metrics: str | Path, details: dict, rows: dict[str, dict],
                   details_file: str | Path | None = None) -> None:
     """A training stage's files: ``details`` (every figure) at ``details_file`` (default:
-    ``details_path(metrics)``), then its checked rows (``write_rows``)."""
-    for row, headline in rows.items():
-        check_headline(headline, row_path(metrics, row))
+    ``details_path(metrics)``), then its rows, all checked before anything is written."""
+    checked = _checked(metrics, rows)
     write_json(details_file or details_path(metrics), details)
-    write_rows(metrics, rows)
+    _write(checked)
 
 
 # -- picking ------------------------------------------------------------------------------------

@@ -23,16 +23,11 @@ from pdc.eval.registry import EvalContext, EvalTask, model_folders, register
 def _imitation_env(teacher: Path, ctx: EvalContext, num_envs: int, absolute: bool = False):
     """The imitation env of a PHC-X model folder's task config (``absolute``: PD-target
     actions, as the prior's decoder gives them), and the motion library."""
-    from pdc.train.imitator import TrainImitatorConfig, make_env
-    resolved = json.loads((teacher / "config.json").read_text())
-    cfg = from_dict(TrainImitatorConfig, resolved["train_imitator"], f"{teacher}/config.json")
-    if absolute:
-        cfg = dataclasses.replace(cfg, env=dataclasses.replace(cfg.env, residual_actions=False,
-                                                               reset_pose_noise=0.0))
+    from pdc.train.imitator import model_env
     library = MotionLibrary.load(ctx.inputs.motions)
-    cfg = dataclasses.replace(cfg, num_envs=num_envs, seed=ctx.cfg.seed,
-                              num_threads=ctx.cfg.num_threads)
-    return make_env(cfg, library), library
+    env, _ = model_env(teacher, library, num_envs, absolute, seed=ctx.cfg.seed,
+                       num_threads=ctx.cfg.num_threads)
+    return env, library
 
 
 def evaluate_imitator(folder: Path, ctx: EvalContext) -> dict:

@@ -5,8 +5,6 @@ termination; the teacher's figures come with the run's final metrics."""
 
 from __future__ import annotations
 
-import dataclasses
-import json
 from pathlib import Path
 
 import torch
@@ -18,7 +16,7 @@ from pdc.envs.latent import split_imitation_obs
 from pdc.eval.imitation import evaluate_imitation
 from pdc.models.pulse import Pulse, PulseConfig
 from pdc.rl.checkpoint import list_checkpoints, load_checkpoint
-from pdc.train.imitator import TrainImitatorConfig, load_imitator, make_env
+from pdc.train.imitator import load_imitator, model_env
 from pdc.train.prior import AbsoluteTeacher, imitation_gaps
 
 CURVE_KEYS = ("success_rate", "mpjpe_mm", "g_mpjpe_mm")
@@ -31,12 +29,7 @@ def evaluate_checkpoints(checkpoints: Path, motions: Path) -> list[dict]:
     if not found:
         raise SystemExit(f"{checkpoints}: no checkpoints")
     config = load_checkpoint(found[0][1])["config"]
-    teacher = json.loads((Path(config["teacher"]) / "config.json").read_text())
-    tcfg = from_dict(TrainImitatorConfig, teacher["train_imitator"], "teacher config")
-    env = make_env(dataclasses.replace(
-        tcfg, num_envs=16, env=dataclasses.replace(tcfg.env, residual_actions=False,
-                                                  reset_pose_noise=0.0)),
-        MotionLibrary.load(motions))
+    env, tcfg = model_env(config["teacher"], MotionLibrary.load(motions), 16, absolute=True)
     p = config["pulse"]
     model = Pulse(p["proprio_dim"], p["goal_dim"], p["act_dim"],
                   from_dict(PulseConfig, p["config"], "pulse config"))

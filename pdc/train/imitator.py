@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from pdc.config import from_dict
 from pdc.data.motionlib import MotionLibrary
 from pdc.envs.imitation import ImitationConfig, ImitationEnv
 from pdc.eval.headline import imitator_headline, write_metrics
@@ -80,6 +81,21 @@ def make_env(cfg: TrainImitatorConfig, library: MotionLibrary) -> ImitationEnv:
     return ImitationEnv(env_cfg, library, sim, np.random.default_rng(cfg.seed))
 
 
+def model_env(folder: str | Path, library: MotionLibrary, num_envs: int,
+              absolute: bool = False, **over) -> tuple[ImitationEnv, TrainImitatorConfig]:
+    """The imitation env of PHC-X model folder ``folder``'s task config with ``num_envs`` envs
+    (``over``: other fields of that config, e.g. ``seed``), and the config as the folder has
+    it. ``absolute``: as a prior's student acts in it, PD-target actions (the decoder's) and
+    no reset noise."""
+    path = Path(folder) / "config.json"
+    cfg = from_dict(TrainImitatorConfig, json.loads(path.read_text())["train_imitator"],
+                    str(path))
+    env_cfg = dataclasses.replace(cfg.env, residual_actions=False, reset_pose_noise=0.0) \
+        if absolute else cfg.env
+    return make_env(dataclasses.replace(cfg, num_envs=num_envs, env=env_cfg, **over),
+                    library), cfg
+
+
 def make_policy(cfg: TrainImitatorConfig, obs_dim: int, act_dim: int) -> MLPActorCritic:
     generator = torch.Generator().manual_seed(cfg.seed)
     return MLPActorCritic.from_configs(obs_dim, act_dim, cfg.model, cfg.ppo, generator=generator)
@@ -111,7 +127,6 @@ def train_imitator(cfg: TrainImitatorConfig, paths: ImitatorPaths) -> dict | Non
     resolved = {"train_imitator": dataclasses.asdict(cfg), "obs_dim": env.obs_dim,
                 "act_dim": env.act_dim, "motions": str(paths.motions),
                 "revision": git_revision()}
-    check_resumable(paths.checkpoints, cfg)
     try:
         runner = Runner(env, policy, cfg.ppo, cfg.runner, paths.checkpoints,
                         log_dir=paths.checkpoints / "tensorboard",

@@ -135,9 +135,9 @@ def make_tabletop_env(env_cfg: TabletopConfig, num_envs: int, substeps: int, num
 def train_resumable(env, policy, cfg, section: str, resolved: dict,
                     checkpoints: Path) -> tuple[Runner, float]:
     """PPO on ``env`` with ``cfg.ppo`` / ``cfg.runner`` in ``checkpoints`` (checkpoints,
-    TensorBoard, history.csv), continuing the newest checkpoint there if its params match
-    (``check_resumable``); the runner and this run's training seconds."""
-    check_resumable(checkpoints, cfg, section)
+    TensorBoard, history.csv), continuing the newest checkpoint there (the caller has checked
+    its params with ``check_resumable`` before writing anything there); the runner and this
+    run's training seconds."""
     try:
         runner = Runner(env, policy, cfg.ppo, cfg.runner, checkpoints,
                         log_dir=checkpoints / "tensorboard",

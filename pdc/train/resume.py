@@ -15,6 +15,8 @@ import os
 import shutil
 from pathlib import Path
 
+import torch.distributed as dist
+
 from pdc.rl.checkpoint import latest_checkpoint, load_checkpoint
 
 
@@ -56,7 +58,6 @@ def check_resumable(folder: Path, cfg, section: str = "train_imitator") -> None:
     changed = sorted(k for k in set(old) | set(new)
                      if old.get(k) != new.get(k) and k not in _RESUMABLE_CHANGES
                      and not (k not in old and new.get(k) == default.get(k)))
-    import torch.distributed as dist
     several = dist.is_available() and dist.is_initialized() and dist.get_world_size() > 1
     if changed and os.environ.get(ENV, "refuse") == "restart" and not several:
         log.warning("%s: its checkpoints were trained with other params (%s); %s=restart: "
