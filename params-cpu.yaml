@@ -12,7 +12,17 @@ distill_prior:              # from models/phc_x_cpu (the imitator's long run)
     save_every: 20
     keep_checkpoints: 12
 train_oracle:               # through models/pulse_x_cpu (the prior's long run), in its
-  runner:                   # residual basis as the mini run (params.yaml: env.latent_basis)
-    iterations: 2000        # 1.02M samples (50x the mini run): about 1 hour on 2 cores
-    save_every: 200
+  num_envs: 64              # residual basis as the mini run (params.yaml: env.latent_basis);
+                            # 64 envs: 1.7x the samples/s of 16 on 2 cores, KL 0.01 at lr 1.5e-4
+  env:
+    rewards:                # approach pays progress down to 5 cm (the mini run's 0.2 m left a
+      approach: {weight: 5.0, params: {radius: 0.05}}  # dead zone where pregrasp pays ~0.01)
+  ppo:
+    lr: 0.0003              # adapted per epoch toward KL 0.03, within [5e-5, 3e-4] (the 16-env
+    desired_kl: 0.03        # run at a constant 1.5e-4 reached KL 0.06-0.15 after 1,000
+    lr_min: 0.00005         # iterations)
+    lr_max: 0.0003
+  runner:
+    iterations: 1500        # 3.07M samples (75x the mini run): about 70 minutes on 2 cores
+    save_every: 150
     keep_checkpoints: 10
