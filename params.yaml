@@ -40,6 +40,8 @@ train_imitator:
     termination_distance: 0.25
     action_scale: 0.2       # x half of each joint's range: sigma 0.05 = 0.031 rad (body joints)
     residual_actions: true  # PD targets = next reference pose + action (docs/imitation.md)
+    device_resident: false  # true: task math in torch on the simulator's device (a GPU with
+                            # sim_backend warp; docs/gpu_backend.md, "Device-resident tasks")
   model:
     actor_hidden: [256, 256]
     critic_hidden: [256, 256]

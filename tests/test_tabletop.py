@@ -358,3 +358,40 @@ def test_cpu_run_oracle_writes_result_splits_and_curve(inputs, tmp_path):
     assert saved["metrics"]["pregrasp_distance_median_m"] == \
         splits["train"]["pregrasp_distance_median_m"]
     assert (root / "docs/img/tabletop_state_cpu_run.png").stat().st_size > 5000
+
+
+@pytest.mark.parametrize("dtype", [torch.float64, torch.float32])
+def test_reward_terms_and_terminations_agree_on_numpy_and_torch(inputs, dtype):
+    """Issue 20's one code path: every tabletop and kitchen term and termination on the real
+    context of a stepped env, as NumPy (the C backend) and as torch tensors on the test device
+    (``test_array_api.DEVICE``: CUDA on a GPU machine)."""
+    from test_array_api import assert_same, to_torch
+
+    from pdc.envs import kitchen_terms as kt
+    from pdc.envs import tabletop_terms as tt
+
+    env = _env(inputs, n=6, seed=3)
+    env.auto_reset = False
+    env.reset()
+    gen = torch.Generator().manual_seed(0)
+    for _ in range(env.contact_start + 2):  # some envs approach, the phases all occur later
+        env.step(torch.randn(6, env.act_dim, generator=gen))
+    ctx = env._context(env.sim.state())
+    rng = np.random.default_rng(0)  # the kitchen's extra keys
+    ctx.update(is_drawer=np.array([True, False] * 3), drawer_open=rng.uniform(-0.2, 1.2, 6),
+               hand_dist_best=ctx["hand_dist"] + rng.uniform(-0.05, 0.05, (6, 2)))
+    ctx["before"] = np.array([True, True, False, False, False, False])  # every phase present
+    ctx["carry"] = np.array([False, False, True, True, False, False])
+    ctx["after"] = ~ctx["before"] & ~ctx["carry"]
+    t_ctx = to_torch(ctx, dtype)
+    for registry, kind in ((tt.REWARD_TERMS, "tabletop"), (kt.REWARD_TERMS, "kitchen")):
+        for name, fn in registry.items():
+            assert_same(fn(t_ctx), fn(ctx), dtype, f"{kind} {name}")
+    assert np.abs(tt.look_at(ctx)).max() > 0 and np.abs(tt.pregrasp(ctx, radius=9.0)).max() > 0
+    config = {"no_contact": {"grace_steps": 1}, "late_contact": {"grace_steps": 0},
+              "far_from_marker": {"max_steps": 0}, "fallen": {"min_head_height": 1.7}}
+    want, got = tt.terminations(config, ctx), tt.terminations(config, t_ctx)
+    for name in want:
+        assert_same(got[name], want[name], dtype, name)
+    assert_same(tt.hand_distance(t_ctx["hand_pos"], t_ctx["pre_pos"]), ctx["hand_dist"], dtype,
+                "hand_distance")

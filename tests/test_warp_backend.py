@@ -182,3 +182,77 @@ def test_the_sim_backend_param_picks_the_backend(mjw, mini_library):
         env.sim.close()
     with pytest.raises(ValueError, match="unknown simulation backend 'gpu'"):
         make_env(from_dict(TrainImitatorConfig, {"num_envs": 1, "sim_backend": "gpu"}), library)
+
+
+# ---------------------------------------------------------------- the torch interface (issue 20)
+def test_torch_state_and_torch_targets_match_the_host_path(model, mjw):
+    """``torch_state`` (device arrays read through ``wp.to_torch``) equals ``state()`` to
+    float32 rounding, on the Warp device, and stays a copy; torch PD targets on the device step
+    the worlds exactly as the same targets from NumPy do."""
+    rng = np.random.default_rng(0)
+    qpos, qvel, targets = contact_states(model, rng)
+    sims = [make_simulator("warp", model, 2, device="cpu") for _ in range(2)]
+    for sim in sims:
+        sim.reset(np.arange(2), qpos, qvel)
+    sims[0].set_targets(targets)
+    sims[1].set_targets(torch.as_tensor(targets, dtype=torch.float32,
+                                        device=sims[1].torch_device))
+    for sim in sims:
+        assert not sim.step().any()
+    host, dev = sims[0].state(), sims[1].torch_state()
+    for name in ("body_pos", "body_quat", "body_vel", "body_angvel", "dof_pos", "dof_vel",
+                 "contact_force", "qpos", "qvel", "sensordata", "time"):
+        t = getattr(dev, name)
+        assert isinstance(t, torch.Tensor) and t.device == sims[1].torch_device, name
+        np.testing.assert_allclose(t.double().cpu().numpy(), getattr(host, name), rtol=1e-5,
+                                   atol=1e-5, err_msg=name)
+    before = dev.body_pos.clone()
+    sims[1].step()
+    assert torch.equal(dev.body_pos, before)  # a copy: the next step left it alone
+    bad = torch.full((2, model.nu), float("nan"), device=sims[1].torch_device)
+    sims[1].set_targets(bad)
+    assert sims[1].step().all()  # NaN targets on the device flag the worlds, as from NumPy
+    with pytest.raises(ValueError, match="targets must be"):
+        sims[1].set_targets(torch.zeros(3, model.nu, device=sims[1].torch_device))
+
+
+def test_device_resident_imitation_on_warp_trains_and_steps_as_the_host_path(mjw, mini_library,
+                                                                           tmp_path):
+    """``env.device_resident`` on the Warp backend: each step reads the worlds through
+    ``torch_state`` and returns tensors on the Warp device, with the rewards of the host path
+    (the same Warp worlds read through ``state()``) to float32 rounding; ``train_imitator``
+    trains on that device and writes its model."""
+    from pdc.config import from_dict
+    from pdc.data.motionlib import MotionLibrary
+    from pdc.train.imitator import ImitatorPaths, TrainImitatorConfig, make_env, train_imitator
+    library = MotionLibrary.load(mini_library)
+    rewards = {}
+    for resident in (False, True):
+        cfg = from_dict(TrainImitatorConfig, {
+            "num_envs": 2, "sim_backend": "warp", "sim_device": "cpu",
+            "env": {"residual_actions": True, "device_resident": resident}})
+        env = make_env(cfg, library)
+        try:
+            env.reset()
+            gen = torch.Generator().manual_seed(0)
+            out = []
+            for _ in range(5):
+                _, reward, term, _, _ = env.step(0.2 * torch.randn(2, env.act_dim,
+                                                                   generator=gen))
+                assert reward.device == term.device == env.device
+                out.append(reward)
+            rewards[resident] = torch.stack(out)
+            assert env.device == (env.sim.torch_device if resident else torch.device("cpu"))
+        finally:
+            env.sim.close()
+    torch.testing.assert_close(rewards[True], rewards[False], rtol=1e-4, atol=1e-4)
+    cfg = {"num_envs": 2, "sim_backend": "warp", "sim_device": "cpu",
+           "env": {"residual_actions": True, "device_resident": True},
+           "ppo": {"horizon": 4, "minibatches": 1, "epochs": 1},
+           "runner": {"iterations": 2, "save_every": 2, "progress": False}}
+    paths = ImitatorPaths(motions=mini_library, checkpoints=tmp_path / "ckpt",
+                          model_dir=tmp_path / "model", metrics=tmp_path / "metrics.json",
+                          plots=tmp_path / "train.csv")
+    train_imitator(from_dict(TrainImitatorConfig, cfg), paths)
+    assert (tmp_path / "model" / "policy.pt").exists()
+    assert (tmp_path / "ckpt" / "ckpt_000002.pt").exists()

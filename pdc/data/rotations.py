@@ -1,68 +1,94 @@
-"""Batched rotation utilities in NumPy. Quaternions are MuJoCo's (w, x, y, z) everywhere.
+"""Batched rotation utilities. Quaternions are MuJoCo's (w, x, y, z) everywhere.
 
 Every function takes arrays with any leading batch shape ``[..., 4]``, ``[..., 3]`` or
 ``[..., 3, 3]`` and broadcasts. Axis-angle vectors are rotation vectors (axis * angle, radians),
 the convention of SMPL, AMASS and GRAB.
+
+The functions the tasks call every step (normalise, conjugate, multiply, rotate, the axis-angle
+and matrix conversions) are written once against the Python array API (``array_api_compat``):
+they take NumPy arrays (the C backend; the same operations as plain NumPy, bit for bit) or torch
+tensors on any device (a GPU-resident task, docs/gpu_backend.md) and return the same kind. The
+others (retargeting, offline data) are NumPy.
 """
 
 from __future__ import annotations
 
 import numpy as np
+from array_api_compat import array_namespace, device, is_numpy_namespace
 
 _EPS = 1e-9
 
 
-def quat_normalize(q: np.ndarray) -> np.ndarray:
-    return q / np.linalg.norm(q, axis=-1, keepdims=True)
+def cross(xp, a, b):
+    """a x b over the last axis, broadcasting (NumPy: ``np.cross``, the array API's
+    ``linalg.cross`` costs 1.4x there)."""
+    return np.cross(a, b) if is_numpy_namespace(xp) else xp.linalg.cross(a, b)
 
 
-def quat_conj(q: np.ndarray) -> np.ndarray:
-    return q * np.array([1.0, -1.0, -1.0, -1.0], dtype=q.dtype)
+def _norm2(xp, v):
+    """|v|^2 over the last axis (NumPy: the einsum of the NumPy-only code, bit for bit)."""
+    return np.einsum("...i,...i->...", v, v) if is_numpy_namespace(xp) else xp.sum(v * v, axis=-1)
 
 
-def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+def quat_normalize(q):
+    xp = array_namespace(q)
+    return q / xp.linalg.vector_norm(q, axis=-1, keepdims=True)
+
+
+def quat_conj(q):
+    xp = array_namespace(q)
+    return q * xp.asarray([1.0, -1.0, -1.0, -1.0], dtype=q.dtype, device=device(q))
+
+
+def quat_mul(a, b):
     """Hamilton product a * b (apply b, then a)."""
-    aw, ax, ay, az = np.moveaxis(a, -1, 0)
-    bw, bx, by, bz = np.moveaxis(b, -1, 0)
-    return np.stack([aw * bw - ax * bx - ay * by - az * bz,
+    xp = array_namespace(a, b)
+    aw, ax, ay, az = xp.moveaxis(a, -1, 0)
+    bw, bx, by, bz = xp.moveaxis(b, -1, 0)
+    return xp.stack([aw * bw - ax * bx - ay * by - az * bz,
                      aw * bx + ax * bw + ay * bz - az * by,
                      aw * by - ax * bz + ay * bw + az * bx,
                      aw * bz + ax * by - ay * bx + az * bw], axis=-1)
 
 
-def quat_rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+def quat_rotate(q, v):
     """Rotate vectors v [..., 3] by unit quaternions q [..., 4]."""
+    xp = array_namespace(q, v)
     w = q[..., :1]
     u = q[..., 1:]
-    t = 2.0 * np.cross(u, v)
-    return v + w * t + np.cross(u, t)
+    t = 2.0 * cross(xp, u, v)
+    return v + w * t + cross(xp, u, t)
 
 
-def axis_angle_to_quat(aa: np.ndarray) -> np.ndarray:
-    angle = np.linalg.norm(aa, axis=-1, keepdims=True)
+def axis_angle_to_quat(aa):
+    xp = array_namespace(aa)
+    angle = xp.linalg.vector_norm(aa, axis=-1, keepdims=True)
     half = 0.5 * angle
     # sin(half)/angle, with its limit 1/2 - angle^2/48 near zero
     small = angle < 1e-6
-    scale = np.where(small, 0.5 - angle**2 / 48.0, np.sin(half) / np.where(small, 1.0, angle))
-    return np.concatenate([np.cos(half), aa * scale], axis=-1)
+    scale = xp.where(small, 0.5 - angle**2 / 48.0,
+                     xp.sin(half) / xp.where(small, 1.0, angle))
+    return xp.concat([xp.cos(half), aa * scale], axis=-1)
 
 
-def quat_to_axis_angle(q: np.ndarray) -> np.ndarray:
+def quat_to_axis_angle(q):
     """Rotation vectors of the shortest rotations (angle in [0, pi]) of unit quaternions."""
+    xp = array_namespace(q)
     w, v = q[..., 0], q[..., 1:]
-    sin_half = np.sqrt(np.einsum("...i,...i->...", v, v))
-    angle = 2.0 * np.arctan2(sin_half, np.abs(w))
+    sin_half = xp.sqrt(_norm2(xp, v))
+    angle = 2.0 * xp.atan2(sin_half, xp.abs(w))
     # angle / sin(angle / 2) -> 2 near zero; the sign of w picks the shorter way round
-    scale = np.where(sin_half < 1e-7, 2.0, angle / np.maximum(sin_half, 1e-7))
-    return v * (scale * np.where(w < 0, -1.0, 1.0))[..., None]
+    scale = xp.where(sin_half < 1e-7, 2.0, angle / xp.maximum(sin_half, 1e-7))
+    return v * (scale * xp.where(w < 0, -1.0, 1.0))[..., None]
 
 
-def quat_to_matrix(q: np.ndarray) -> np.ndarray:
-    w, x, y, z = np.moveaxis(quat_normalize(q), -1, 0)
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
+def quat_to_matrix(q):
+    xp = array_namespace(q)
+    w, x, y, z = xp.moveaxis(quat_normalize(q), -1, 0)
+    return xp.stack([
+        xp.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], axis=-1),
+        xp.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], axis=-1),
+        xp.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], axis=-1),
     ], axis=-2)
 
 

@@ -11,6 +11,13 @@ PHC's named terms (``imitation_terms.py``). Termination: a termination body (``t
 PHC-X's set, every body but the toes and finger segments) more than 0.25 m from its
 reference, or an unstable simulation step; truncation (a time-out, bootstrapped by PPO): the end
 of the clip or of ``max_episode_steps``.
+
+Two array kinds, one code path: by default the step's math runs in NumPy on the host (the C
+backend's fast path); with ``device_resident`` the simulator's state is read as torch tensors on
+its device (``Simulator.torch_state``: the GPU with MuJoCo Warp), the reference clips live there
+too, and the observation, reward, termination and PD-target math runs there, so the step moves
+no state through the host (the episode bookkeeping, a few ints per env, and the resets stay on
+the host). The functions are the same (``observations``, ``imitation_terms``: the array API).
 """
 
 from __future__ import annotations
@@ -19,6 +26,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import torch
+from array_api_compat import array_namespace
 
 from pdc.config import from_dict
 from pdc.data import rotations as rot
@@ -56,6 +64,9 @@ class ImitationConfig:
     velocity_feedforward: bool = False
     reset_pose_noise: float = 0.0  # rad: std of Gaussian noise on the joint angles at a reset
     power_grace_steps: int = 3  # no power penalty in an episode's first steps (PHC)
+    # observations, rewards, terminations and PD targets in torch on the simulator's device
+    # (docs/gpu_backend.md); off: NumPy on the host
+    device_resident: bool = False
     # hard-negative clip sampling (PHC samples the clips it fails on more often): the share of
     # resets whose clip is drawn in proportion to its recent termination rate per step; the
     # rest are uniform. 0: every clip equally often
@@ -85,10 +96,17 @@ class ImitationEnv:
         self.action_scale = cfg.action_scale * 0.5 * (hi - lo)
         self.kp, self.kd = sim.pd_gains
         self.velocity_lead = self.kd / np.maximum(self.kp, 1e-9)  # s, per actuator
+        # where the step's math runs: the host (NumPy) or the simulator's device (torch)
+        self.device_resident = bool(cfg.device_resident)
+        self.device = sim.torch_device if self.device_resident else torch.device("cpu")
+        self._task_ref = {k: self._to_task(v) for k, v in self._ref.items()}
+        self._k = {k: self._to_task(v) for k, v in
+                   (("lo", lo), ("hi", hi), ("scale", self.action_scale), ("kp", self.kp),
+                    ("kd", self.kd), ("lead", self.velocity_lead))}
         self.clip = np.zeros(self.num_envs, dtype=np.int64)
         self.start = np.zeros(self.num_envs, dtype=np.int64)  # global frame at episode start
         self.t = np.zeros(self.num_envs, dtype=np.int64)
-        self.targets = np.zeros((self.num_envs, sim.nu))
+        self.targets = self._to_task(np.zeros((self.num_envs, sim.nu)))
         # per clip, decayed counts of simulated steps and terminations (hard-negative sampling)
         self.clip_steps = np.zeros(library.num_clips)
         self.clip_terms = np.zeros(library.num_clips)
@@ -105,6 +123,26 @@ class ImitationEnv:
 
     def _ref_at(self, frames: np.ndarray) -> dict[str, np.ndarray]:
         return {k: v[frames] for k, v in self._ref.items()}
+
+    def _task_ref_at(self, frames: np.ndarray) -> dict:
+        """The reference at ``frames`` in the task's array kind (host NumPy or device torch)."""
+        if not self.device_resident:
+            return self._ref_at(frames)
+        index = torch.from_numpy(np.asarray(frames)).to(self.device)
+        return {k: v[index] for k, v in self._task_ref.items()}
+
+    # -- the task's array kind ---------------------------------------------------------------
+    def _to_task(self, x):
+        """A host array in the kind the step's math runs on: itself (NumPy), or a tensor on
+        the simulator's device (floats in its ``torch_dtype``)."""
+        if not self.device_resident:
+            return x
+        t = torch.as_tensor(np.asarray(x), device=self.device)
+        return t.to(self.sim.torch_dtype) if t.is_floating_point() else t
+
+    def _state(self):
+        """The simulator's state in the task's array kind."""
+        return self.sim.torch_state() if self.device_resident else self.sim.state()
 
     def reference_body_pos(self) -> np.ndarray:
         """[N, 52, 3] reference body positions at the current step, world."""
@@ -135,7 +173,7 @@ class ImitationEnv:
         ang_b = rot.quat_rotate(rot.quat_conj(ref["root_quat"]), ref["body_angvel"][:, 0])
         qvel = np.concatenate([ref["body_vel"][:, 0], ang_b, ref["dof_vel"]], axis=1)
         self.sim.reset(env_ids, qpos, qvel)
-        self.targets[env_ids] = np.clip(ref["dof_pos"], self.ctrl_lo, self.ctrl_hi)
+        self.targets[env_ids] = self._to_task(np.clip(ref["dof_pos"], self.ctrl_lo, self.ctrl_hi))
 
     def clip_probabilities(self) -> np.ndarray:
         """[num_clips] the reset distribution over clips: uniform, mixed with the share
@@ -176,20 +214,22 @@ class ImitationEnv:
 
     def observe(self) -> torch.Tensor:
         """[N, obs_dim] observation of the current state."""
-        return torch.from_numpy(self._observe(self.sim.state()))
+        return _as_tensor(self._observe(self._state()))
 
     def state_dict(self) -> dict:
         """Everything needed to continue exactly here (checkpoints): episode bookkeeping and
         the simulator's state."""
         state = self.sim.state()
-        arrays = {"clip": self.clip, "start": self.start, "t": self.t, "targets": self.targets,
+        arrays = {"clip": self.clip, "start": self.start, "t": self.t,
+                  "targets": _host(self.targets),
                   "qpos": state.qpos, "qvel": state.qvel, "clip_steps": self.clip_steps,
                   "clip_terms": self.clip_terms}
         return {k: torch.from_numpy(np.array(v)) for k, v in arrays.items()}  # torch: safe load
 
     def load_state_dict(self, d: dict) -> None:
-        for key in ("clip", "start", "t", "targets"):
+        for key in ("clip", "start", "t"):
             getattr(self, key)[:] = np.asarray(d[key])
+        self.targets[:] = self._to_task(np.asarray(d["targets"], dtype=np.float64))
         for key in ("clip_steps", "clip_terms"):  # absent from checkpoints older than them
             if key in d:
                 getattr(self, key)[:] = np.asarray(d[key])
@@ -213,74 +253,83 @@ class ImitationEnv:
         joint angles (unclipped), led by (kd / kp) x its joint velocities with
         ``velocity_feedforward``: a residual action ``a`` is the absolute action
         ``a + reference_action()``."""
-        frames = self._frame(1)
-        base = self._ref["dof_pos"][frames]
+        nxt = self._task_ref_at(self._frame(1))
+        base = nxt["dof_pos"]
         if self.cfg.velocity_feedforward:
-            base = base + self.velocity_lead * self._ref["dof_vel"][frames]
-        return base / np.maximum(self.action_scale, 1e-6)
+            base = base + self._k["lead"] * nxt["dof_vel"]
+        return base / array_namespace(base).maximum(self._k["scale"], 1e-6)
 
     def actions_to_targets(self, actions: np.ndarray) -> np.ndarray:
         """PD targets [N, nu] of the policy's actions [N, act_dim] (residual or absolute, as
         the config says), clipped to the joint ranges."""
         if self.cfg.residual_actions:
             actions = actions + self.reference_action()
-        return np.clip(self.action_scale * actions, self.ctrl_lo, self.ctrl_hi)
+        k = self._k
+        return array_namespace(actions).clip(k["scale"] * actions, k["lo"], k["hi"])
 
     def step(self, actions):
-        actions = np.asarray(actions.detach().cpu().numpy() if torch.is_tensor(actions)
-                             else actions, dtype=np.float64)
+        """The VecEnv step; its tensors are on ``self.device`` (the host unless
+        ``device_resident``)."""
+        if self.device_resident:
+            actions = torch.as_tensor(actions).to(self.device, self.sim.torch_dtype)
+        else:
+            actions = np.asarray(actions.detach().cpu().numpy() if torch.is_tensor(actions)
+                                 else actions, dtype=np.float64)
         self.targets = self.actions_to_targets(actions)
         self.sim.set_targets(self.targets)
         unstable = self.sim.step()
         self.t += 1
-        state = self.sim.state()
-        ref = self._ref_at(self._frame())
+        state = self._state()
+        ref = self._task_ref_at(self._frame())
+        k = self._k
         ctx = {"body_pos": state.body_pos, "body_quat": state.body_quat,
                "body_vel": state.body_vel, "body_angvel": state.body_angvel,
                "ref_pos": ref["body_pos"], "ref_quat": ref["body_quat"],
                "ref_vel": ref["body_vel"], "ref_angvel": ref["body_angvel"],
-               "torque": self.kp * (self.targets - state.dof_pos) - self.kd * state.dof_vel,
+               "torque": k["kp"] * (self.targets - state.dof_pos) - k["kd"] * state.dof_vel,
                "dof_vel": state.dof_vel}
+        xp = array_namespace(state.body_pos)
         reward, parts = combine(terms.REWARD_TERMS, self.reward_cfg, ctx)
         if "power" in parts:  # as PHC: the first steps after a reset settle, not spend power
-            grace = self.t <= self.cfg.power_grace_steps
-            reward = reward - np.where(grace, parts["power"], 0.0)
-            parts["power"] = np.where(grace, 0.0, parts["power"])
-        terminated = self.far_from_reference(state.body_pos, ref["body_pos"]) | unstable
+            grace = self._to_task(self.t <= self.cfg.power_grace_steps)
+            reward = reward - xp.where(grace, parts["power"], 0.0)
+            parts["power"] = xp.where(grace, 0.0, parts["power"])
+        far = self.far_from_reference(state.body_pos, ref["body_pos"])
+        terminated = _host(far) | unstable  # the bookkeeping's (a bool per env)
         self._count_outcomes(terminated)
         truncated = ~terminated & (self.at_clip_end() | (self.t >= self.cfg.max_episode_steps))
         obs = self._observe(state)
         done = np.flatnonzero(terminated | truncated)
-        info = {"reward_terms": {k: torch.from_numpy(v.astype(np.float32))
-                                 for k, v in parts.items()},
-                "metrics": {"unstable": float(unstable.sum()),
-                            "mean_body_error_m": float(
-                                np.linalg.norm(state.body_pos - ref["body_pos"], axis=-1).mean())},
-                "final_obs": torch.from_numpy(obs.copy())}
+        error = xp.mean(xp.linalg.vector_norm(state.body_pos - ref["body_pos"], axis=-1))
+        info = {"reward_terms": {k: _as_tensor(v, np.float32) for k, v in parts.items()},
+                "metrics": {"unstable": float(unstable.sum()), "mean_body_error_m": float(error)},
+                "final_obs": _as_tensor(obs).clone()}
         if done.size and self.auto_reset:
             self._reset_random(done)
-            obs[done] = self._observe(self.sim.state().rows(done), done)
-        return (torch.from_numpy(obs), torch.from_numpy(reward.astype(np.float32)),
-                torch.from_numpy(terminated), torch.from_numpy(truncated), info)
+            obs[done] = self._observe(self._state().rows(done), done)
+        return (_as_tensor(obs), _as_tensor(reward, np.float32),
+                _as_tensor(self._to_task(terminated)), _as_tensor(self._to_task(truncated)),
+                info)
 
-    def far_from_reference(self, body_pos_w: np.ndarray, ref_pos_w: np.ndarray) -> np.ndarray:
+    def far_from_reference(self, body_pos_w, ref_pos_w):
         """[N] bool: a termination body is more than ``termination_distance`` from its
         reference (positions [N, 52, 3], world)."""
         ids = self.termination_ids
         distance = terms.max_body_distance(body_pos_w[:, ids], ref_pos_w[:, ids])
         return distance > self.cfg.termination_distance
 
-    def _observe(self, state, env_ids: np.ndarray | None = None) -> np.ndarray:
+    def _observe(self, state, env_ids: np.ndarray | None = None):
         """Observations [len(state), obs_dim] of ``state``, the state of envs ``env_ids``
-        (all when None)."""
+        (all when None), float32, in the state's array kind."""
         frames = self._frame(1)
-        nxt = self._ref_at(frames if env_ids is None else frames[env_ids])
+        nxt = self._task_ref_at(frames if env_ids is None else frames[env_ids])
         prop = proprioception(state.body_pos, state.body_quat, state.body_vel,
                               state.body_angvel, state.contact_force)
         goal = imitation_goal(state.body_pos, state.body_quat, state.body_vel,
                               state.body_angvel, nxt["body_pos"], nxt["body_quat"],
                               nxt["body_vel"], nxt["body_angvel"])
-        return np.concatenate([prop, goal], axis=1).astype(np.float32)
+        xp = array_namespace(prop, goal)
+        return xp.astype(xp.concat([prop, goal], axis=1), xp.float32)
 
 
 def termination_body_ids(names: tuple[str, ...]) -> np.ndarray:
@@ -292,3 +341,16 @@ def termination_body_ids(names: tuple[str, ...]) -> np.ndarray:
     if not names:
         return np.arange(sk.NUM_BODIES)
     return np.array([sk.BODY_NAMES.index(n) for n in names])
+
+
+def _host(x) -> np.ndarray:
+    """A NumPy array or a tensor (any device) as a NumPy array."""
+    return x.detach().cpu().numpy() if torch.is_tensor(x) else np.asarray(x)
+
+
+def _as_tensor(x, dtype=None) -> torch.Tensor:
+    """A NumPy array (wrapped, as ``torch.from_numpy``) or a tensor (kept on its device), cast
+    to the NumPy ``dtype`` when given."""
+    if torch.is_tensor(x):
+        return x if dtype is None else x.to(torch.from_numpy(np.zeros(0, dtype)).dtype)
+    return torch.from_numpy(x if dtype is None else x.astype(dtype))

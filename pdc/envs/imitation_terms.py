@@ -8,44 +8,59 @@ components; dtheta is each body's rotation angle from its reference. Context key
 frame): ``body_pos``/``ref_pos`` [N, B, 3], ``body_quat``/``ref_quat`` [N, B, 4],
 ``body_vel``/``ref_vel``, ``body_angvel``/``ref_angvel`` [N, B, 3], ``torque``/``dof_vel``
 [N, D].
+
+Written against the Python array API (``array_api_compat``): NumPy arrays (the C backend, the
+NumPy results bit for bit) or torch tensors on any device (docs/gpu_backend.md).
 """
 
 from __future__ import annotations
 
-import numpy as np
+from array_api_compat import array_namespace
 
 
-def body_angle_error(q: np.ndarray, q_ref: np.ndarray) -> np.ndarray:
+def body_angle_error(q, q_ref):
     """Rotation angle between each body and its reference [N, B], radians."""
-    dot = np.abs(np.sum(q * q_ref, axis=-1))
-    return 2.0 * np.arccos(np.minimum(dot, 1.0))
+    xp = array_namespace(q, q_ref)
+    dot = xp.abs(xp.sum(q * q_ref, axis=-1))
+    return 2.0 * xp.acos(xp.minimum(dot, 1.0))
 
 
-def body_pos(ctx, k: float = 100.0) -> np.ndarray:
-    return np.exp(-k * np.mean((ctx["ref_pos"] - ctx["body_pos"]) ** 2, axis=(-1, -2)))
+def _mean_sq(ctx, key: str, ref: str):
+    """The squared difference of ``ctx[key]`` from ``ctx[ref]`` [N, B, 3], averaged [N]."""
+    xp = array_namespace(ctx[key])
+    return xp.mean((ctx[ref] - ctx[key]) ** 2, axis=(-1, -2))
 
 
-def body_rot(ctx, k: float = 10.0) -> np.ndarray:
-    return np.exp(-k * np.mean(body_angle_error(ctx["body_quat"], ctx["ref_quat"]) ** 2, -1))
+def body_pos(ctx, k: float = 100.0):
+    return array_namespace(ctx["body_pos"]).exp(-k * _mean_sq(ctx, "body_pos", "ref_pos"))
 
 
-def body_vel(ctx, k: float = 0.1) -> np.ndarray:
-    return np.exp(-k * np.mean((ctx["ref_vel"] - ctx["body_vel"]) ** 2, axis=(-1, -2)))
+def body_rot(ctx, k: float = 10.0):
+    xp = array_namespace(ctx["body_quat"])
+    return xp.exp(-k * xp.mean(body_angle_error(ctx["body_quat"], ctx["ref_quat"]) ** 2,
+                               axis=-1))
 
 
-def body_angvel(ctx, k: float = 0.1) -> np.ndarray:
-    return np.exp(-k * np.mean((ctx["ref_angvel"] - ctx["body_angvel"]) ** 2, axis=(-1, -2)))
+def body_vel(ctx, k: float = 0.1):
+    return array_namespace(ctx["body_vel"]).exp(-k * _mean_sq(ctx, "body_vel", "ref_vel"))
 
 
-def power(ctx) -> np.ndarray:
+def body_angvel(ctx, k: float = 0.1):
+    return array_namespace(ctx["body_angvel"]).exp(-k * _mean_sq(ctx, "body_angvel",
+                                                                  "ref_angvel"))
+
+
+def power(ctx):
     """Mechanical power spent by the actuators, W (weight it negatively)."""
-    return np.sum(np.abs(ctx["torque"] * ctx["dof_vel"]), axis=-1)
+    xp = array_namespace(ctx["torque"], ctx["dof_vel"])
+    return xp.sum(xp.abs(ctx["torque"] * ctx["dof_vel"]), axis=-1)
 
 
 REWARD_TERMS = {"body_pos": body_pos, "body_rot": body_rot, "body_vel": body_vel,
                 "body_angvel": body_angvel, "power": power}
 
 
-def max_body_distance(body_pos_w: np.ndarray, ref_pos_w: np.ndarray) -> np.ndarray:
+def max_body_distance(body_pos_w, ref_pos_w):
     """Largest distance of any body from its reference [N], metres (terminate above 0.25)."""
-    return np.linalg.norm(body_pos_w - ref_pos_w, axis=-1).max(axis=-1)
+    xp = array_namespace(body_pos_w, ref_pos_w)
+    return xp.max(xp.linalg.vector_norm(body_pos_w - ref_pos_w, axis=-1), axis=-1)

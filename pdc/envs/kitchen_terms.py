@@ -1,6 +1,7 @@
 """The kitchen task's reward terms: the tabletop's (``pdc.envs.tabletop_terms``) with the object
 term restricted to object tasks, plus the drawer term, and approach and look_at made
-non-negative; and the marker's transport trajectory.
+non-negative; and the marker's transport trajectory. The terms take NumPy arrays or torch
+tensors on any device (the array API, as ``tabletop_terms``).
 
 Every kitchen term is >= 0, and look_at > 0 unless the head faces exactly away from the
 target, so surviving a step always pays more than being terminated (issue 22). The tabletop's
@@ -19,41 +20,48 @@ Extra context keys (besides the tabletop's):
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from array_api_compat import array_namespace
 
 from pdc.envs import tabletop_terms as tt
 
 
-def approach(ctx: dict, radius: float = 0.2) -> np.ndarray:
+def approach(ctx: dict, radius: float = 0.2):
     """Progress toward the pre-grasp beyond the best so far, ``max(0, d_best - d_t)`` (m per
     step), for each used hand still farther than ``radius``; before contact start only.
 
     The tabletop's ``d_{t-1} - d_t`` for a hand that never backs off (the same total,
     ``d_0 - min_t d_t``, for a monotone approach); a hand that drifts away costs nothing, and
     the way back to its best distance pays nothing, so oscillating cannot farm it either."""
-    progress = np.maximum(ctx["hand_dist_best"] - ctx["hand_dist"], 0.0)
+    xp = array_namespace(ctx["hand_dist"])
+    progress = xp.maximum(ctx["hand_dist_best"] - ctx["hand_dist"], 0.0)
     far = ctx["hand_dist"] > radius
-    return np.where(ctx["before"], tt.mean_used(progress * far, ctx["hand_used"]), 0.0)
+    return tt._where(ctx["before"], tt.mean_used(progress * far, ctx["hand_used"]), 0.0)
 
 
-def look_at(ctx: dict) -> np.ndarray:
+def look_at(ctx: dict):
     """``1 - sqrt((1 - gaze . e) / 2)`` (e toward the target before contact start, toward the
     marker after, as ``tabletop_terms.look_at``): the tabletop's ``1 - sqrt(1 - gaze . e)``
     mapped affinely from [1 - sqrt 2, 1] onto [0, 1]: 1 looking straight at the target, 0.29 at
     90 degrees, 0 straight away from it, rising all the way round (turning toward a target
     behind the humanoid still pays), never negative."""
-    return np.maximum(1.0 + (tt.look_at(ctx) - 1.0) / np.sqrt(2.0), 0.0)  # 0: rounding
+    value = tt.look_at(ctx)
+    return array_namespace(value).maximum(1.0 + (value - 1.0) / math.sqrt(2.0), 0.0)  # rounding
 
 
-def object_(ctx: dict, k: float = 5.0) -> np.ndarray:
+def object_(ctx: dict, k: float = 5.0):
     """The tabletop's object term (``tabletop_terms.object_``), object tasks only."""
-    return np.where(ctx["is_drawer"], 0.0, tt.object_(ctx, k))
+    return tt._where(ctx["is_drawer"], 0.0, tt.object_(ctx, k))
 
 
-def drawer(ctx: dict) -> np.ndarray:
+def drawer(ctx: dict):
     """The drawer's opening fraction clipped to [0, 1], while carrying (told to grasp), drawer
     tasks only."""
-    return np.where(ctx["is_drawer"] & ctx["carry"], np.clip(ctx["drawer_open"], 0.0, 1.0), 0.0)
+    xp = array_namespace(ctx["drawer_open"])
+    return tt._where(ctx["is_drawer"] & ctx["carry"], xp.clip(ctx["drawer_open"], 0.0, 1.0),
+                     0.0)
 
 
 REWARD_TERMS = {**tt.REWARD_TERMS, "approach": approach, "look_at": look_at, "object": object_,

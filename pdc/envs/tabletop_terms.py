@@ -20,73 +20,95 @@ Context keys (N envs, hand axis [2] = L, R, J = 16 joints per hand: wrist + 15 f
 Rewards (weights and parameters come from params.yaml; ``docs/tabletop.md`` has the equations):
 approach, pregrasp, object, release, look_at. Terminations: no_contact, late_contact,
 far_from_marker, fallen.
+
+Every term is written against the Python array API (``array_api_compat``): NumPy arrays (the C
+backend, the NumPy results bit for bit) or torch tensors on any device (docs/gpu_backend.md).
 """
 
 from __future__ import annotations
 
-import numpy as np
+from array_api_compat import array_namespace
 
 from pdc.data import rotations as rot
 
 
-def mean_used(values: np.ndarray, used: np.ndarray) -> np.ndarray:
+def _where(cond, x, y):
+    """``where`` with Python scalars allowed on either side (NumPy and torch alike)."""
+    xp = array_namespace(*(a for a in (cond, x, y) if not isinstance(a, (int, float))))
+    return xp.where(cond, x, y)
+
+
+def _as_float(mask, like):
+    """A bool mask as 0.0 / 1.0 of ``like``'s dtype."""
+    return array_namespace(mask).astype(mask, like.dtype)
+
+
+def mean_used(values, used):
     """[N] mean of ``values`` [N, 2] over the used hands (0 where none is used)."""
-    n = used.sum(axis=1)
-    return np.where(n > 0, (values * used).sum(axis=1) / np.maximum(n, 1), 0.0)
+    xp = array_namespace(values, used)
+    n = xp.sum(used, axis=1)
+    return xp.where(n > 0, xp.sum(values * used, axis=1) / xp.maximum(n, 1), 0.0)
 
 
-def hand_distance(hand_pos: np.ndarray, pre_pos: np.ndarray) -> np.ndarray:
+def hand_distance(hand_pos, pre_pos):
     """[N, 2] mean distance (m) of each hand's J joints to their pre-grasp positions."""
-    return np.linalg.norm(hand_pos - pre_pos, axis=-1).mean(axis=-1)
+    xp = array_namespace(hand_pos, pre_pos)
+    return xp.mean(xp.linalg.vector_norm(hand_pos - pre_pos, axis=-1), axis=-1)
 
 
-def approach(ctx: dict, radius: float = 0.2) -> np.ndarray:
+def approach(ctx: dict, radius: float = 0.2):
     """Progress toward the pre-grasp, ``d_{t-1} - d_t`` (m per step), for each used hand still
     farther than ``radius``; before contact start only."""
     progress = ctx["hand_dist_prev"] - ctx["hand_dist"]
     far = ctx["hand_dist"] > radius
-    return np.where(ctx["before"], mean_used(progress * far, ctx["hand_used"]), 0.0)
+    return _where(ctx["before"], mean_used(progress * far, ctx["hand_used"]), 0.0)
 
 
 def pregrasp(ctx: dict, radius: float = 0.2, w_pos: float = 0.5, w_rot: float = 0.3,
-             k_pos: float = 100.0, k_rot: float = 100.0) -> np.ndarray:
+             k_pos: float = 100.0, k_rot: float = 100.0):
     """Within ``radius`` of the pre-grasp, before contact start, per used hand:
     ``w_pos exp(-k_pos e_p) + w_rot exp(-k_rot e_r)`` with ``e_p`` the mean squared joint
     position error (m^2) and ``e_r`` the mean squared joint rotation error (rad^2)."""
-    e_pos = (np.square(ctx["hand_pos"] - ctx["pre_pos"]).sum(-1)).mean(-1)  # [N, 2]
+    xp = array_namespace(ctx["hand_pos"])
+    e_pos = xp.mean(xp.sum(xp.square(ctx["hand_pos"] - ctx["pre_pos"]), axis=-1), axis=-1)
     angle = rot.quat_to_axis_angle(rot.quat_mul(ctx["pre_quat"],
                                                 rot.quat_conj(ctx["hand_quat"])))
-    e_rot = np.square(np.linalg.norm(angle, axis=-1)).mean(-1)
-    value = w_pos * np.exp(-k_pos * e_pos) + w_rot * np.exp(-k_rot * e_rot)
+    e_rot = xp.mean(xp.square(xp.linalg.vector_norm(angle, axis=-1)), axis=-1)  # [N, 2]
+    value = w_pos * xp.exp(-k_pos * e_pos) + w_rot * xp.exp(-k_rot * e_rot)
     near = ctx["hand_dist"] <= radius
-    return np.where(ctx["before"], mean_used(value * near, ctx["hand_used"]), 0.0)
+    return _where(ctx["before"], mean_used(value * near, ctx["hand_used"]), 0.0)
 
 
-def correct_touch(touch: np.ndarray, hand_used: np.ndarray) -> np.ndarray:
+def correct_touch(touch, hand_used):
     """[N] bool: every used hand touches the object (and at least one hand is used)."""
-    return (touch | ~hand_used).all(axis=1) & hand_used.any(axis=1)
+    xp = array_namespace(touch, hand_used)
+    return xp.all(touch | ~hand_used, axis=1) & xp.any(hand_used, axis=1)
 
 
-def object_(ctx: dict, k: float = 5.0) -> np.ndarray:
+def object_(ctx: dict, k: float = 5.0):
     """``exp(-k |target - object|) x [the correct hand(s) in contact]`` while carrying."""
-    dist = np.linalg.norm(ctx["target_pos"] - ctx["obj_pos"], axis=-1)
+    xp = array_namespace(ctx["obj_pos"])
+    dist = xp.linalg.vector_norm(ctx["target_pos"] - ctx["obj_pos"], axis=-1)
     held = correct_touch(ctx["touch"], ctx["hand_used"])
-    return np.where(ctx["carry"], np.exp(-k * dist) * held, 0.0)
+    return _where(ctx["carry"], xp.exp(-k * dist) * held, 0.0)
 
 
-def release(ctx: dict) -> np.ndarray:
+def release(ctx: dict):
     """``1 - [any hand in contact]`` after contact end."""
-    return np.where(ctx["after"], 1.0 - ctx["touch"].any(axis=1), 0.0)
+    xp = array_namespace(ctx["touch"])
+    touching = _as_float(xp.any(ctx["touch"], axis=1), ctx["obj_pos"])
+    return _where(ctx["after"], 1.0 - touching, 0.0)
 
 
-def look_at(ctx: dict) -> np.ndarray:
+def look_at(ctx: dict):
     """``1 - sqrt(1 - gaze . e)``, e the unit vector from the eye to the object before contact
     start and to the marker after: 1 looking straight at it, 0 at 90 degrees."""
-    target = np.where(ctx["before"][:, None], ctx["obj_pos"], ctx["target_pos"])
+    xp = array_namespace(ctx["eye"])
+    target = xp.where(ctx["before"][:, None], ctx["obj_pos"], ctx["target_pos"])
     e = target - ctx["eye"]
-    e = e / np.maximum(np.linalg.norm(e, axis=-1, keepdims=True), 1e-9)
-    cos = np.clip((ctx["gaze"] * e).sum(-1), -1.0, 1.0)
-    return 1.0 - np.sqrt(1.0 - cos)
+    e = e / xp.maximum(xp.linalg.vector_norm(e, axis=-1, keepdims=True), 1e-9)
+    cos = xp.clip(xp.sum(ctx["gaze"] * e, axis=-1), -1.0, 1.0)
+    return 1.0 - xp.sqrt(1.0 - cos)
 
 
 REWARD_TERMS = {"approach": approach, "pregrasp": pregrasp, "object": object_,
@@ -94,23 +116,24 @@ REWARD_TERMS = {"approach": approach, "pregrasp": pregrasp, "object": object_,
 
 
 # -- terminations: [N] bool ---------------------------------------------------------------------
-def no_contact(ctx: dict, grace_steps: int = 15) -> np.ndarray:
+def no_contact(ctx: dict, grace_steps: int = 15):
     """The used hands have not held the object by ``grace_steps`` after contact start."""
     return (ctx["since_start"] >= grace_steps) & ~ctx["touched"]
 
 
-def late_contact(ctx: dict, grace_steps: int = 15) -> np.ndarray:
+def late_contact(ctx: dict, grace_steps: int = 15):
     """A hand still touches the object ``grace_steps`` after contact end."""
-    return (ctx["since_end"] >= grace_steps) & ctx["touch"].any(axis=1)
+    return (ctx["since_end"] >= grace_steps) & array_namespace(ctx["touch"]).any(ctx["touch"],
+                                                                                  axis=1)
 
 
-def far_from_marker(ctx: dict, max_steps: int = 60) -> np.ndarray:
+def far_from_marker(ctx: dict, max_steps: int = 60):
     """The object has been farther than the limit from the marker for ``max_steps`` steps
     in a row while carrying (the env counts ``far_steps``)."""
     return ctx["far_steps"] > max_steps
 
 
-def fallen(ctx: dict, min_head_height: float = 0.6) -> np.ndarray:
+def fallen(ctx: dict, min_head_height: float = 0.6):
     return ctx["head_z"] < min_head_height
 
 
@@ -118,7 +141,7 @@ TERMINATIONS = {"no_contact": no_contact, "late_contact": late_contact,
                 "far_from_marker": far_from_marker, "fallen": fallen}
 
 
-def terminations(config: dict[str, dict], ctx: dict) -> dict[str, np.ndarray]:
+def terminations(config: dict[str, dict], ctx: dict) -> dict:
     """Each configured termination's [N] bool (``config``: name -> parameters)."""
     unknown = sorted(set(config) - set(TERMINATIONS))
     if unknown:

@@ -2,7 +2,8 @@
 
 A term is a pure function ``fn(ctx, **params) -> [N]`` of a context (a dict of batched arrays the
 env fills each step). A config maps each term's name to its weight and parameters; ``combine``
-sums ``weight * fn(ctx, **params)`` and returns every weighted term, so each is logged.
+sums ``weight * fn(ctx, **params)`` and returns every weighted term, so each is logged. The
+terms and ``combine`` take NumPy arrays or torch tensors (the array API, docs/gpu_backend.md).
 """
 
 from __future__ import annotations
@@ -11,6 +12,7 @@ from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
+from array_api_compat import array_namespace
 
 TermFn = Callable[..., np.ndarray]
 
@@ -31,5 +33,8 @@ def combine(registry: dict[str, TermFn], config: dict[str, TermConfig], ctx: dic
         raise ValueError(f"unknown reward term(s) {', '.join(unknown)}; "
                          f"known: {', '.join(sorted(registry))}")
     parts = {name: cfg.weight * registry[name](ctx, **cfg.params) for name, cfg in config.items()}
-    total = np.sum(list(parts.values()), axis=0) if parts else np.zeros(0)
+    if not parts:
+        return np.zeros(0), parts
+    xp = array_namespace(*parts.values())
+    total = xp.sum(xp.stack(list(parts.values())), axis=0)
     return total, parts

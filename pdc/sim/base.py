@@ -3,14 +3,22 @@
 Tasks talk to a ``Simulator`` only through these verbs and the ``SimState`` it returns, never
 through MuJoCo data structures, so a GPU backend (MuJoCo Warp) can replace the CPU one. The
 contract (frames, timing, instability handling) is written out in docs/sim.md.
+
+Two array kinds, one contract: ``state()`` gives NumPy float64 host copies; ``torch_state()``
+the same state as torch tensors on the simulation device (``torch_device``: the CPU for the C
+backend, the Warp device for MuJoCo Warp, read there without a host copy), and ``set_targets``
+takes either. The task math (``pdc.envs`` terms and observations) runs on both kinds
+(docs/gpu_backend.md, "Device-resident tasks").
 """
 
 from __future__ import annotations
 
 import abc
+from dataclasses import fields
 
 import mujoco
 import numpy as np
+import torch
 
 from pdc.sim.layout import HumanoidLayout
 from pdc.sim.state import SimState
@@ -56,8 +64,10 @@ class Simulator(abc.ABC):
         ``step()`` (see there)."""
 
     @abc.abstractmethod
-    def set_targets(self, targets: np.ndarray) -> None:
-        """PD targets (MuJoCo ctrl) [N, nu] of every env, held until the next call."""
+    def set_targets(self, targets: np.ndarray | torch.Tensor) -> None:
+        """PD targets (MuJoCo ctrl) [N, nu] of every env, held until the next call: a NumPy
+        array or a torch tensor (on ``torch_device``, the Warp backend copies it there without
+        the host)."""
 
     @abc.abstractmethod
     def step(self) -> np.ndarray:
@@ -68,6 +78,16 @@ class Simulator(abc.ABC):
     @abc.abstractmethod
     def state(self) -> SimState:
         """The current state of every env (copies)."""
+
+    torch_device = torch.device("cpu")  # where ``torch_state`` lives (Warp: its device)
+    torch_dtype = torch.float64  # its floats (Warp: float32, what MuJoCo Warp computes in)
+
+    def torch_state(self) -> SimState:
+        """``state()`` as torch tensors on ``torch_device`` (copies the caller owns). Here: the
+        host arrays of ``state()`` wrapped without a further copy, float64, so the task math
+        gives the NumPy path's numbers; the Warp backend reads its device arrays (float32)."""
+        s = self.state()
+        return SimState(**{f.name: torch.from_numpy(getattr(s, f.name)) for f in fields(s)})
 
     def close(self) -> None:
         """Release backend resources (threads, device memory). Idempotent."""
@@ -98,6 +118,8 @@ class Simulator(abc.ABC):
         return ids, qpos, qvel
 
     def _check_targets(self, targets) -> np.ndarray:
+        if isinstance(targets, torch.Tensor):
+            targets = targets.detach().cpu().numpy()
         targets = np.asarray(targets, dtype=np.float64)
         if targets.shape != (self.num_envs, self.nu):
             raise ValueError(f"targets must be [{self.num_envs}, {self.nu}], got {targets.shape}")

@@ -8,6 +8,7 @@ angular velocities, so convert with ``free_qvel_from_world`` before ``Simulator.
 from __future__ import annotations
 
 import numpy as np
+from array_api_compat import array_namespace
 
 from pdc.data import rotations as rot
 
@@ -30,7 +31,9 @@ def body_velocity_w(cvel: np.ndarray, xpos: np.ndarray,
 
     ``cvel`` [..., B, 6] is MuJoCo's com-based velocity (angular, then linear; world axes, taken
     at ``root_com`` [..., B, 3], the subtree centre of mass of each body's tree root); ``xpos``
-    [..., B, 3] the body origins. Same as ``mj_objectVelocity(..., flg_local=0)``.
+    [..., B, 3] the body origins. Same as ``mj_objectVelocity(..., flg_local=0)``. NumPy or
+    torch on any device (the array API; the Warp backend's device state).
     """
     ang = cvel[..., :3]
-    return cvel[..., 3:] + np.cross(ang, xpos - root_com), ang.copy()
+    xp = array_namespace(cvel)
+    return cvel[..., 3:] + rot.cross(xp, ang, xpos - root_com), xp.asarray(ang, copy=True)

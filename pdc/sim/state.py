@@ -1,4 +1,5 @@
-"""The batched simulator state that tasks read: plain NumPy arrays, no backend objects."""
+"""The batched simulator state that tasks read: plain arrays, no backend objects (NumPy from
+``Simulator.state``, torch tensors on the simulation device from ``Simulator.torch_state``)."""
 
 from __future__ import annotations
 
@@ -9,8 +10,8 @@ import numpy as np
 
 @dataclass(frozen=True)
 class SimState:
-    """State of N envs after a ``reset`` or ``step``. Arrays are float64 copies owned by the
-    caller (a later step does not change them). N = num_envs, B = 52 humanoid bodies in
+    """State of N envs after a ``reset`` or ``step``. Arrays are copies owned by the caller (a
+    later step does not change them): float64 NumPy arrays, or torch tensors (``torch_state``). N = num_envs, B = 52 humanoid bodies in
     ``skeleton.BODY_NAMES`` order, D = 153 hinges (actuator order), quaternions (w, x, y, z).
 
     Positions, orientations and velocities describe the state at ``time`` (after the last

@@ -10,7 +10,11 @@ kinematics, ``com_pos`` and ``com_vel`` at the new state so that body poses and 
 describe the state returned, as the C backend does. MuJoCo Warp computes in float32: states
 agree with the C backend to about 1e-5 after one step (docs/gpu_backend.md has the measured
 tolerances) and trajectories drift apart over time like any two float implementations.
-``SimState`` arrays are float64 host copies; ``time`` is counted on the host in float64.
+``state()`` gives float64 host copies; ``torch_state()`` float32 torch tensors on the Warp
+device, gathered from the device arrays (``wp.to_torch``, no host copy), and ``set_targets``
+copies a torch tensor into the controls on the device; ``time`` is counted on the host in
+float64. The per-step stability check reads qpos and qvel on the device and brings back one
+bool per world.
 """
 
 from __future__ import annotations
@@ -19,6 +23,7 @@ import logging
 
 import mujoco
 import numpy as np
+import torch
 
 from pdc.sim.base import Simulator
 from pdc.sim.frames import body_velocity_w
@@ -105,6 +110,14 @@ class WarpSimulator(Simulator):
         self._bad_ctrl = np.zeros(self.num_envs, bool)  # NaN / huge targets held
         self._graph, self._warm = None, False  # the first step runs eagerly (compiles kernels)
         self._use_graph = bool(graph) and self.device.is_cuda
+        self.torch_device = torch.device(wp.device_to_torch(self.device))
+        self.torch_dtype = torch.float32
+        lay, dev = self.layout, self.torch_device
+        self._index = {k: v if isinstance(v, slice) else torch.as_tensor(np.asarray(v),
+                                                                          device=dev)
+                       for k, v in (("bodies", lay.bodies), ("root_bodies", lay.root_bodies),
+                                    ("dof_qpos", lay.dof_qpos), ("dof_qvel", lay.dof_qvel),
+                                    ("sensordata", lay.sensordata))}
         self._reset_default(np.arange(self.num_envs))
 
     # -- the four verbs ---------------------------------------------------------------------
@@ -120,7 +133,15 @@ class WarpSimulator(Simulator):
             self._pending[ids[bad]] = True
             self._reset_default(ids[bad])
 
-    def set_targets(self, targets: np.ndarray) -> None:
+    def set_targets(self, targets) -> None:
+        if isinstance(targets, torch.Tensor) and targets.device == self.torch_device:
+            if tuple(targets.shape) != (self.num_envs, self.nu):
+                raise ValueError(f"targets must be [{self.num_envs}, {self.nu}], got "
+                                 f"{tuple(targets.shape)}")
+            t = targets.detach().to(torch.float32)
+            self._bad_ctrl = (~(t.abs() <= MAX_CTRL).all(dim=1)).cpu().numpy()
+            self._wp.to_torch(self._d.ctrl).copy_(t)
+            return
         targets = self._check_targets(targets)
         # MuJoCo C flags NaN or huge ctrl (mjWARN_BADCTRL); MuJoCo Warp clamps them silently
         self._bad_ctrl = ~(np.abs(targets) <= MAX_CTRL).all(axis=1)
@@ -140,14 +161,16 @@ class WarpSimulator(Simulator):
                 self._advance()
                 self._warm = True
             overflow = self._d.overflow.numpy()
-            qpos, qvel = self._d.qpos.numpy(), self._d.qvel.numpy()
+            q, v = wp.to_torch(self._d.qpos), wp.to_torch(self._d.qvel)
+            unfinite = (~torch.isfinite(q).all(dim=1) | ~(v.abs() <= self.max_qvel).all(dim=1))
+            unfinite = unfinite.cpu().numpy()  # [N] bool: the only host copy of the step
         self._time += self.dt
         over = (overflow & self._capacity) != 0
         if over.any():
             names = overflow_names(self._mjw, int(np.bitwise_or.reduce(overflow[over])))
             log.warning("MuJoCo Warp capacity overflow (%s) in %d envs: raise nconmax / njmax",
                         ", ".join(names), int(over.sum()))
-        bad = over | self._bad_state(qpos, qvel) | self._pending | self._bad_ctrl
+        bad = over | unfinite | self._pending | self._bad_ctrl
         self._pending[:] = False
         self._d.overflow.zero_()
         if bad.any():
@@ -173,6 +196,29 @@ class WarpSimulator(Simulator):
             dof_pos=qpos[:, lay.dof_qpos].copy(), dof_vel=qvel[:, lay.dof_qvel].copy(),
             contact_force=sensordata[:, lay.sensordata].reshape(self.num_envs, -1, 3),
             qpos=qpos, qvel=qvel, sensordata=sensordata, time=self._time.copy())
+
+    def torch_state(self) -> SimState:
+        """The state as float32 torch tensors on the Warp device (``torch_device``), gathered
+        from MuJoCo Warp's arrays there (``wp.to_torch`` shares their memory; the gathers and
+        clones are device copies, so a later step does not change them)."""
+        wp, d, i = self._wp, self._d, self._index
+
+        def take(array, key):  # columns of a device array, as a copy (a slice is a view)
+            t = wp.to_torch(array)
+            return t[:, i[key]].clone() if isinstance(i[key], slice) else t[:, i[key]]
+
+        with wp.ScopedDevice(self.device):
+            qpos, qvel = wp.to_torch(d.qpos).clone(), wp.to_torch(d.qvel).clone()
+            pos, quat = take(d.xpos, "bodies"), take(d.xquat, "bodies")
+            cvel, com = take(d.cvel, "bodies"), take(d.subtree_com, "root_bodies")
+            sensordata = wp.to_torch(d.sensordata).clone()
+        vel, angvel = body_velocity_w(cvel, pos, com)
+        return SimState(
+            body_pos=pos, body_quat=quat, body_vel=vel, body_angvel=angvel,
+            dof_pos=qpos[:, i["dof_qpos"]].clone(), dof_vel=qvel[:, i["dof_qvel"]].clone(),
+            contact_force=sensordata[:, i["sensordata"]].reshape(self.num_envs, -1, 3).clone(),
+            qpos=qpos, qvel=qvel, sensordata=sensordata,
+            time=torch.tensor(self._time, device=self.torch_device))
 
     def close(self) -> None:
         self._graph = None

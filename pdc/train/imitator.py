@@ -115,8 +115,9 @@ def train_imitator(cfg: TrainImitatorConfig, paths: ImitatorPaths) -> dict | Non
     policy = make_policy(cfg, env.obs_dim, env.act_dim)
     if cfg.init_mean_pose and not cfg.env.residual_actions:
         policy.set_action_bias(torch.from_numpy(env.mean_pose_action()).float())
+    policy.to(env.device)  # env.device_resident: the learner beside the simulation (a GPU)
     paths.checkpoints.mkdir(parents=True, exist_ok=True)
-    noise = exploration_summary(env.exploration_rad(policy.action_std.numpy()))
+    noise = exploration_summary(env.exploration_rad(policy.action_std.detach().cpu().numpy()))
     log.info("exploration noise on the PD targets: median %.3f rad (joints %.3f to %.3f)",
              noise["median"], noise["min"], noise["max"])
 
@@ -130,7 +131,8 @@ def train_imitator(cfg: TrainImitatorConfig, paths: ImitatorPaths) -> dict | Non
     try:
         runner = Runner(env, policy, cfg.ppo, cfg.runner, paths.checkpoints,
                         log_dir=paths.checkpoints / "tensorboard",
-                        history_path=paths.checkpoints / "history.csv", config=resolved)
+                        history_path=paths.checkpoints / "history.csv", config=resolved,
+                        device=env.device)
     except (RuntimeError, KeyError, ValueError) as exc:
         raise CheckpointMismatch(f"{paths.checkpoints}: cannot resume from this checkpoint "
                                  f"folder ({exc}); it was written with another model or task "
