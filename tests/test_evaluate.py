@@ -495,3 +495,15 @@ def test_stage_writes_every_declared_metrics_file_and_the_report(tmp_path):
     assert "| kitchen | train | train | not run |" in kitchen
     for task in ("tabletop", "imitation", "prior"):
         assert f"not run: metrics/eval_{task}_details.json does not exist" in report, task
+
+
+def test_model_folders_leave_out_the_long_runs(tmp_path):
+    """A local ``pdc.tools.cpu_run`` folder (models/tabletop_state_cpu) is not a pipeline
+    output: ``evaluate`` must not pick it up beside models/tabletop_state."""
+    from pdc.eval.registry import model_folders
+    for name in ("tabletop_state", "tabletop_state_cpu", "tabletop_stereo", "tabletop_empty"):
+        (tmp_path / name).mkdir()
+        if name != "tabletop_empty":
+            (tmp_path / name / "policy.pt").write_bytes(b"")
+    assert [p.name for p in model_folders(tmp_path, "tabletop_*")] == ["tabletop_state",
+                                                                       "tabletop_stereo"]
