@@ -199,6 +199,7 @@ train_oracle:
     split: train
     action_space: latent      # latent (PULSE-X) | joints (ablation)
     latent_basis: 8           # act in the prior's 8 main residual directions (docs/prior.md)
+    device_resident: false    # true: the step's math in torch on the simulator's device
     contact_start_s: 2.0
     carry_s: 2.0
     release_s: 1.0

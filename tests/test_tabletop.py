@@ -395,3 +395,36 @@ def test_reward_terms_and_terminations_agree_on_numpy_and_torch(inputs, dtype):
         assert_same(got[name], want[name], dtype, name)
     assert_same(tt.hand_distance(t_ctx["hand_pos"], t_ctx["pre_pos"]), ctx["hand_dist"], dtype,
                 "hand_distance")
+
+
+def _tabletop_rollout(inputs, steps, **cfg):
+    env = _env(inputs, n=4, seed=5, latent_basis=8, **cfg)
+    gen = torch.Generator().manual_seed(0)
+    obs, rew, done, dist = [env.reset()], [], [], []
+    for _ in range(steps):
+        o, r, te, tr, info = env.step(2.0 * torch.randn(4, env.act_dim, generator=gen))
+        assert o.device == r.device == te.device == env.device
+        obs.append(o)
+        rew.append(r)
+        done.append(te | tr)
+        dist.append(info["episode_metrics"]["pregrasp_distance_m"])
+    snapshot = env.state_dict()
+    env.close()
+    env.sim.close()
+    return torch.stack(obs), torch.stack(rew), torch.stack(done), torch.cat(dist), snapshot
+
+
+def test_device_resident_oracle_steps_as_the_host_path(inputs):
+    """``env.device_resident`` (issue 20): the state read as tensors, the hands, pre-grasps,
+    terms, observation groups, decoder and PD targets in torch; on the C backend (CPU tensors)
+    the host path's rollout, episode ends and results included, and the same checkpoint."""
+    steps = 90  # past the no-contact termination: every env ends and restarts once
+    host = _tabletop_rollout(inputs, steps)
+    dev = _tabletop_rollout(inputs, steps, device_resident=True)
+    assert int(host[2].sum()) >= 4 and len(host[3]) >= 4
+    torch.testing.assert_close(dev[0], host[0], rtol=0, atol=1e-6)
+    torch.testing.assert_close(dev[1], host[1], rtol=0, atol=1e-6)
+    assert torch.equal(dev[2], host[2])
+    torch.testing.assert_close(dev[3], host[3], rtol=0, atol=1e-6, equal_nan=True)
+    for key, value in host[4]["arrays"].items():
+        torch.testing.assert_close(dev[4]["arrays"][key], value, rtol=0, atol=1e-9)

@@ -55,9 +55,12 @@ def split_imitation_obs(obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
 
 
 def proprioception_of(state) -> torch.Tensor:
-    """[N, 868] float32 proprioception of a ``pdc.sim.SimState`` (heading frame)."""
+    """[N, 868] float32 proprioception of a ``pdc.sim.SimState`` (heading frame); a state of
+    torch tensors (``Simulator.torch_state``) gives it on their device."""
     prop = proprioception(state.body_pos, state.body_quat, state.body_vel, state.body_angvel,
                           state.contact_force)
+    if torch.is_tensor(prop):
+        return prop.to(torch.float32)
     return torch.from_numpy(np.asarray(prop, dtype=np.float32))
 
 

@@ -16,6 +16,12 @@ state oracle's env; a visual policy reads ``proprio`` and the image only.
 
 Action: a 48-D latent through the frozen PULSE-X decoder (``action_space: latent``), or the
 153 PD targets directly in the imitation convention (``joints``, the ablation).
+
+``device_resident`` (the state oracle): the state is read as torch tensors on the simulator's
+device (``Simulator.torch_state``), and the hands and pre-grasps, the reward and termination
+terms, the observation groups, the decoder and the PD targets are computed there; the episode
+bookkeeping (phase, counters, goal, the episode results: a few numbers per env) and the resets
+stay on the host. The functions are the NumPy path's (the array API); off, everything is NumPy.
 """
 
 from __future__ import annotations
@@ -24,6 +30,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import torch
+from array_api_compat import array_namespace
 
 from pdc.config import from_dict
 from pdc.data import rotations as rot
@@ -80,6 +87,7 @@ class TabletopConfig:
     lift_height: float = 0.05         # m above its start: the object counts as picked up
     success_distance: float = 0.25    # m to the marker: the object reached it
     future_step: float = 0.1          # s between the points of the future contact schedule
+    device_resident: bool = False     # the step's math in torch on the simulator's device
     rewards: dict = field(default_factory=_default_rewards)
     terminations: dict = field(default_factory=_default_terminations)
 
@@ -130,6 +138,28 @@ class TabletopEnv:
         self.gaze_local = rot.quat_rotate(cam.quat.copy(), np.array([0.0, 0.0, -1.0]))
         self.hq, self.hv = sim.humanoid_qpos_slice, sim.humanoid_qvel_slice
         self.qpos0 = scene.model.qpos0.copy()
+        # where the step's math runs: the host (NumPy) or the simulator's device (torch)
+        self.device_resident = bool(getattr(cfg, "device_resident", False))
+        self.device = sim.torch_device if self.device_resident else torch.device("cpu")
+        if self.device_resident and latent is not None:
+            latent.to(self.device)
+        g = scene.grasps
+        self._task = {k: self._to_task(v) for k, v in
+                      (("hand_pos_o", g.hand_pos_o), ("hand_quat_o", g.hand_quat_o),
+                       ("bps", g.bps), ("eye", self.eye_local), ("gaze", self.gaze_local),
+                       ("lo", lo), ("hi", hi), ("scale", self.action_scale))}
+
+    def _to_task(self, x):
+        """A host array in the kind the step's math runs on: itself (NumPy), or a tensor on
+        the simulator's device (floats in its ``torch_dtype``)."""
+        if not self.device_resident:
+            return x
+        t = torch.as_tensor(np.asarray(x), device=self.device)
+        return t.to(self.sim.torch_dtype) if t.is_floating_point() else t
+
+    def _state(self):
+        """The simulator's state in the task's array kind."""
+        return self.sim.torch_state() if self.device_resident else self.sim.state()
 
     def _init_state(self) -> None:
         """The per-env episode state (zeros until ``reset``)."""
@@ -142,7 +172,7 @@ class TabletopEnv:
         self.hand_dist_prev = np.zeros((n, 2))
         self.far_steps = np.zeros(n, np.int64)
         self.touched = np.zeros(n, bool)
-        self.targets = np.zeros((n, sim.nu))
+        self.targets = self._to_task(np.zeros((n, sim.nu)))
         self.tracker = EpisodeTracker(n)
         self.auto_reset = True
         self._pool = None  # the render pool of render_view, and its (modality, size)
@@ -185,15 +215,16 @@ class TabletopEnv:
             a = sc.obj_qpos[o]
             qpos[i, a:a + 7] = np.r_[xy[i], z, quat[i]]
         self.sim.reset(ids, qpos, qvel)
-        self.targets[ids] = np.clip(s["dof_pos"][f], self.ctrl_lo, self.ctrl_hi)
+        self.targets[ids] = self._to_task(np.clip(s["dof_pos"][f], self.ctrl_lo, self.ctrl_hi))
         self.obj[ids], self.seq[ids], self.t[ids] = obj, seq, 0
         self.obj_start[ids] = qpos[np.arange(k)[:, None], sc.obj_qpos[obj][:, None]
                                    + np.arange(3)]
         self._new_goal(ids)
         self.far_steps[ids] = 0
         self.touched[ids] = False
-        state = self.sim.state().rows(ids)
-        self.hand_dist_prev[ids] = tt.hand_distance(*self._hand_and_pregrasp(state, ids)[::2])
+        state = self._state().rows(ids)
+        self.hand_dist_prev[ids] = _host(tt.hand_distance(
+            *self._hand_and_pregrasp(state, ids)[::2]))
         self.tracker.start(ids, self.obj_start[ids, 2])
         return state
 
@@ -253,13 +284,14 @@ class TabletopEnv:
         """(hand_pos [K, 2, 16, 3], hand_quat, pre_pos, pre_quat) world; the pre-grasp moves
         with the object."""
         seq = self.seq[_rows(ids)]
-        g, hb = self.scene.grasps, self.scene.hand_body_index
+        hb = self.scene.hand_body_index
         pos, quat = self._object_pose(state, ids)
         hand_pos, hand_quat = state.body_pos[:, hb], state.body_quat[:, hb]
-        qb = np.broadcast_to(quat[:, None, None], g.hand_pos_o[seq].shape[:-1] + (4,))
-        pre_pos = rot.quat_rotate(qb, g.hand_pos_o[seq]) + pos[:, None, None]
-        pre_quat = rot.quat_mul(np.broadcast_to(quat[:, None, None], g.hand_quat_o[seq].shape),
-                                g.hand_quat_o[seq])
+        pos_o, quat_o = self._task["hand_pos_o"][seq], self._task["hand_quat_o"][seq]
+        xp = array_namespace(pos)
+        qb = xp.broadcast_to(quat[:, None, None], pos_o.shape[:-1] + (4,))
+        pre_pos = rot.quat_rotate(qb, pos_o) + pos[:, None, None]
+        pre_quat = rot.quat_mul(xp.broadcast_to(quat[:, None, None], quat_o.shape), quat_o)
         return hand_pos, hand_quat, pre_pos, pre_quat
 
     def _touch(self, state, ids=None) -> np.ndarray:
@@ -269,9 +301,10 @@ class TabletopEnv:
 
     def _eye_gaze(self, state) -> tuple[np.ndarray, np.ndarray]:
         q = state.body_quat[:, HEAD]
-        eye = state.body_pos[:, HEAD] + rot.quat_rotate(q, np.broadcast_to(self.eye_local,
+        xp = array_namespace(q)
+        eye = state.body_pos[:, HEAD] + rot.quat_rotate(q, xp.broadcast_to(self._task["eye"],
                                                                            (len(q), 3)))
-        return eye, rot.quat_rotate(q, np.broadcast_to(self.gaze_local, (len(q), 3)))
+        return eye, rot.quat_rotate(q, xp.broadcast_to(self._task["gaze"], (len(q), 3)))
 
     def hand_used(self, ids=None) -> np.ndarray:
         """[K, 2] bool: the hands the task asks for (L, R)."""
@@ -285,11 +318,13 @@ class TabletopEnv:
                                  used)
 
     # -- observations --------------------------------------------------------------------------
-    def privileged(self, state, ids=None) -> np.ndarray:
-        """[K, 553] the oracle's task state, heading frame, relative to the root."""
+    def privileged(self, state, ids=None):
+        """[K, 553] float32 the oracle's task state, heading frame, relative to the root (in
+        the state's array kind)."""
         rows = _rows(ids)
-        t, goal = self.t[rows], self.goal[rows]
+        t, goal = self.t[rows], self._to_task(self.goal[rows])
         k = len(t)
+        T = self._to_task
         root = state.body_pos[:, 0]
         q_inv = heading_inverse(state.body_quat[:, 0])
         pos, quat = self._object_pose(state, ids)
@@ -300,21 +335,23 @@ class TabletopEnv:
                                      np.full(k, self.contact_end),
                                      self.hand_used(ids), self.future_offsets)
         parts = [obj_h, rot_h, self._shape_codes(ids), goal_h, goal_h - obj_h,
-                 sch.one_hot_commands(self.commands(ids)), future.reshape(k, -1)]
-        return np.concatenate(parts, axis=1).astype(np.float32)
+                 T(sch.one_hot_commands(self.commands(ids))), T(future.reshape(k, -1))]
+        xp = array_namespace(obj_h)
+        return xp.astype(xp.concat([xp.astype(p, obj_h.dtype) for p in parts], axis=1),
+                         xp.float32)
 
     def target_names(self, ids: np.ndarray) -> np.ndarray:
         """[K] str: the name of each env's target (its object)."""
         return np.asarray(self.scene.grasps.objects)[self.obj[ids]]
 
-    def _shape_codes(self, ids=None) -> np.ndarray:
+    def _shape_codes(self, ids=None):
         """[K, P] the BPS shape code of each env's object."""
-        return self.scene.grasps.bps[self.obj[_rows(ids)]]
+        return self._task["bps"][self.obj[_rows(ids)]]
 
     def observation_groups(self, state=None, ids=None) -> dict[str, torch.Tensor]:
-        state = state if state is not None else self.sim.state()
+        state = state if state is not None else self._state()
         prop = proprioception_of(state)
-        return {"proprio": prop, "privileged": torch.from_numpy(self.privileged(state, ids))}
+        return {"proprio": prop, "privileged": _as_tensor(self.privileged(state, ids))}
 
     def observe(self) -> torch.Tensor:
         groups = self.observation_groups()
@@ -336,6 +373,9 @@ class TabletopEnv:
     def actions_to_targets(self, actions: torch.Tensor) -> np.ndarray:
         if self.cfg.action_space == "latent":
             actions = self.latent.actions(self._proprio, actions.float())
+        if self.device_resident:
+            a = actions.detach().to(self.device, self.sim.torch_dtype)
+            return torch.clip(self._task["scale"] * a, self._task["lo"], self._task["hi"])
         a = actions.detach().cpu().numpy().astype(np.float64)
         return np.clip(self.action_scale * a, self.ctrl_lo, self.ctrl_hi)
 
@@ -358,14 +398,13 @@ class TabletopEnv:
         unstable = self.sim.step()
         self.t += 1
         self._advance_goal()
-        state = self.sim.state()
+        state = self._state()
         ctx = self._context(state)
         reward, parts = combine(self.REWARD_TERMS, self.reward_cfg, ctx)
-        ends = tt.terminations(self.term_cfg, ctx)
+        ends = {k: _host(v) for k, v in tt.terminations(self.term_cfg, ctx).items()}
         terminated = np.logical_or.reduce([unstable, *ends.values()])
-        self.hand_dist_prev = ctx["hand_dist"]
-        info = {"reward_terms": {k: torch.from_numpy(v.astype(np.float32))
-                                 for k, v in parts.items()},
+        self.hand_dist_prev = _host(ctx["hand_dist"])
+        info = {"reward_terms": {k: _as_tensor(v, np.float32) for k, v in parts.items()},
                 "metrics": {"unstable": float(unstable.sum()),
                             **{f"end_{k}": float(v.mean()) for k, v in ends.items()},
                             "hand_pregrasp_distance_m": self._approach_distance(ctx)}}
@@ -374,8 +413,8 @@ class TabletopEnv:
     def step(self, actions):
         state, ctx, reward, terminated, info = self._simulate(actions)
         truncated = ~terminated & (self.t >= self.episode_steps)
-        self.tracker.update(ctx, self.t, self.contact_start, self.cfg.lift_height,
-                            self.cfg.success_distance)
+        self.tracker.update(self._host_ctx(ctx), self.t, self.contact_start,
+                            self.cfg.lift_height, self.cfg.success_distance)
         groups = self.observation_groups(state)
         obs = _state_obs(groups)
         info["final_obs"] = obs.clone()
@@ -392,17 +431,25 @@ class TabletopEnv:
             groups["proprio"][done] = fresh["proprio"]
             obs[done] = _state_obs(fresh)
         self._proprio = groups["proprio"]
-        return (obs, torch.from_numpy(reward.astype(np.float32)), torch.from_numpy(terminated),
-                torch.from_numpy(truncated), info)
+        return (obs, _as_tensor(reward, np.float32), _as_tensor(self._to_task(terminated)),
+                _as_tensor(self._to_task(truncated)), info)
 
     @staticmethod
     def _approach_distance(ctx: dict) -> float:
         """Mean used-hand distance to the pre-grasp over the envs still approaching (0 if
         none is)."""
-        before = ctx["before"]
+        before = _host(ctx["before"])
         if not before.any():
             return 0.0
-        return float(tt.mean_used(ctx["hand_dist"], ctx["hand_used"])[before].mean())
+        return float(_host(tt.mean_used(ctx["hand_dist"], ctx["hand_used"]))[before].mean())
+
+    _HOST_KEYS = ("before", "carry", "hand_used", "touch", "obj_pos", "target_pos", "hand_dist")
+
+    def _host_ctx(self, ctx: dict) -> dict:
+        """The context keys the episode tracker reads, on the host (``ctx`` itself there)."""
+        if not self.device_resident:
+            return ctx
+        return {k: _host(ctx[k]) for k in self._HOST_KEYS}
 
     def _context(self, state) -> dict:
         """The reward / termination context of this step (``tabletop_terms``); also advances
@@ -412,19 +459,21 @@ class TabletopEnv:
         obj_pos, _ = self._object_pose(state)
         touch = self._touch(state)
         used = self.hand_used()
-        held = tt.correct_touch(touch, used)
+        held = tt.correct_touch(_host(touch), used)
         self.touched |= held
-        far = carry & (np.linalg.norm(obj_pos - self.goal, axis=-1) > self.cfg.far_distance)
+        far = carry & (np.linalg.norm(_host(obj_pos) - self.goal, axis=-1)
+                       > self.cfg.far_distance)
         self.far_steps = np.where(far, self.far_steps + 1, 0)
         eye, gaze = self._eye_gaze(state)
-        return {"before": before, "carry": carry, "after": after, "hand_used": used,
+        T = self._to_task  # the host's bookkeeping in the math's kind (itself on the host)
+        return {"before": T(before), "carry": T(carry), "after": T(after), "hand_used": T(used),
                 "hand_pos": hand_pos, "pre_pos": pre_pos, "hand_quat": hand_quat,
                 "pre_quat": pre_quat, "hand_dist": tt.hand_distance(hand_pos, pre_pos),
-                "hand_dist_prev": self.hand_dist_prev, "obj_pos": obj_pos,
-                "target_pos": self.goal.copy(), "touch": touch, "eye": eye, "gaze": gaze,
-                "head_z": state.body_pos[:, HEAD, 2], "touched": self.touched.copy(),
-                "since_start": self.t - self.contact_start, "since_end": self.t - self.contact_end,
-                "far_steps": self.far_steps.copy()}
+                "hand_dist_prev": T(self.hand_dist_prev), "obj_pos": obj_pos,
+                "target_pos": T(self.goal.copy()), "touch": touch, "eye": eye, "gaze": gaze,
+                "head_z": state.body_pos[:, HEAD, 2], "touched": T(self.touched.copy()),
+                "since_start": T(self.t - self.contact_start),
+                "since_end": T(self.t - self.contact_end), "far_steps": T(self.far_steps.copy())}
 
     # -- checkpoints ----------------------------------------------------------------------------
     _STATE_KEYS = ("t", "seq", "obj", "goal", "obj_start", "hand_dist_prev", "far_steps",
@@ -432,7 +481,7 @@ class TabletopEnv:
 
     def state_dict(self) -> dict:
         state = self.sim.state()
-        arrays = {k: getattr(self, k) for k in self._STATE_KEYS}
+        arrays = {k: _host(getattr(self, k)) for k in self._STATE_KEYS}
         arrays.update(qpos=state.qpos, qvel=state.qvel)
         return {"arrays": {k: torch.from_numpy(np.array(v)) for k, v in arrays.items()},
                 "tracker": self.tracker.state_dict()}
@@ -440,7 +489,10 @@ class TabletopEnv:
     def load_state_dict(self, d: dict) -> None:
         a = d["arrays"]
         for key in self._STATE_KEYS:
-            getattr(self, key)[...] = np.asarray(a[key])
+            if key == "targets":
+                self.targets[...] = self._to_task(np.asarray(a[key], dtype=np.float64))
+            else:
+                getattr(self, key)[...] = np.asarray(a[key])
         self.sim.reset(np.arange(self.num_envs), np.asarray(a["qpos"]), np.asarray(a["qvel"]))
         self.sim.set_targets(self.targets)
         self.tracker.load_state_dict(d["tracker"])
@@ -464,6 +516,20 @@ def object_xy(rng: np.random.Generator, k: int, region_min: np.ndarray, region_m
 def _state_obs(groups: dict[str, torch.Tensor]) -> torch.Tensor:
     """The oracle's observation: ``concat(proprio, privileged)``."""
     return torch.cat([groups["proprio"], groups["privileged"]], dim=1)
+
+
+def _host(x) -> np.ndarray:
+    """A NumPy array or a tensor (any device) as a NumPy array (the array itself on the
+    host)."""
+    return x.detach().cpu().numpy() if torch.is_tensor(x) else np.asarray(x)
+
+
+def _as_tensor(x, dtype=None) -> torch.Tensor:
+    """A NumPy array (wrapped, as ``torch.from_numpy``) or a tensor (kept on its device), cast
+    to the NumPy ``dtype`` when given."""
+    if torch.is_tensor(x):
+        return x if dtype is None else x.to(torch.from_numpy(np.zeros(0, dtype)).dtype)
+    return torch.from_numpy(x if dtype is None else x.astype(dtype))
 
 
 def _rows(ids):

@@ -141,7 +141,8 @@ def train_resumable(env, policy, cfg, section: str, resolved: dict,
     try:
         runner = Runner(env, policy, cfg.ppo, cfg.runner, checkpoints,
                         log_dir=checkpoints / "tensorboard",
-                        history_path=checkpoints / "history.csv", config=resolved)
+                        history_path=checkpoints / "history.csv", config=resolved,
+                        device=getattr(env, "device", "cpu"))
     except (RuntimeError, KeyError, ValueError) as exc:
         raise CheckpointMismatch(f"{checkpoints}: cannot resume from this checkpoint "
                                  f"folder ({exc}); delete the folder to start over") from exc
@@ -174,6 +175,7 @@ def train_oracle(cfg: TrainOracleConfig, inputs: TabletopPaths, out: OutputPaths
     policy = make_policy(cfg, env.obs_dim, env.act_dim)
     if cfg.env.action_space == "joints" and cfg.init_mean_pose:
         policy.set_action_bias(torch.from_numpy(env.mean_pose_action()).float())
+    policy.to(env.device)  # env.device_resident: the learner beside the simulation (a GPU)
     out.checkpoints.mkdir(parents=True, exist_ok=True)
     check_resumable(out.checkpoints, cfg, "train_oracle")  # before anything is written there
     untrained_path = out.checkpoints / "untrained_metrics.json"
