@@ -116,6 +116,7 @@ stages:
       - pdc/envs/imitation_terms.py
       - pdc/envs/observations.py
       - pdc/envs/terms.py
+      - pdc/envs/arrays.py
       - pdc/eval/imitation.py
       - pdc/eval/headline.py
       - pdc/rl/__init__.py
@@ -181,6 +182,7 @@ stages:
       - pdc/envs/imitation_terms.py
       - pdc/envs/observations.py
       - pdc/envs/terms.py
+      - pdc/envs/arrays.py
       - pdc/eval/imitation.py
       - pdc/eval/standing.py
       - pdc/eval/authority.py
@@ -250,6 +252,7 @@ stages:
       - pdc/envs/residual_basis.py
       - pdc/envs/observations.py
       - pdc/envs/terms.py
+      - pdc/envs/arrays.py
       - pdc/eval/tabletop.py
       - pdc/eval/headline.py
       - pdc/vision
@@ -329,6 +332,7 @@ stages:
       - pdc/envs/residual_basis.py
       - pdc/envs/observations.py
       - pdc/envs/terms.py
+      - pdc/envs/arrays.py
       - pdc/eval/tabletop.py
       - pdc/eval/headline.py
       - pdc/vision
@@ -416,6 +420,7 @@ stages:
       - pdc/envs/residual_basis.py
       - pdc/envs/observations.py
       - pdc/envs/terms.py
+      - pdc/envs/arrays.py
       - pdc/eval/tabletop.py
       - pdc/eval/kitchen.py
       - pdc/eval/headline.py

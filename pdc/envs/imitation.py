@@ -32,6 +32,7 @@ from pdc.config import from_dict
 from pdc.data import rotations as rot
 from pdc.data.motionlib import MotionLibrary
 from pdc.envs import imitation_terms as terms
+from pdc.envs.arrays import as_tensor, host, to_task
 from pdc.envs.observations import imitation_goal, proprioception
 from pdc.envs.terms import TermConfig, combine
 from pdc.humanoid import skeleton as sk
@@ -133,12 +134,8 @@ class ImitationEnv:
 
     # -- the task's array kind ---------------------------------------------------------------
     def _to_task(self, x):
-        """A host array in the kind the step's math runs on: itself (NumPy), or a tensor on
-        the simulator's device (floats in its ``torch_dtype``)."""
-        if not self.device_resident:
-            return x
-        t = torch.as_tensor(np.asarray(x), device=self.device)
-        return t.to(self.sim.torch_dtype) if t.is_floating_point() else t
+        """A host array in the kind the step's math runs on (``pdc.envs.arrays.to_task``)."""
+        return to_task(x, self.device_resident, self.sim)
 
     def _state(self):
         """The simulator's state in the task's array kind."""
@@ -214,14 +211,14 @@ class ImitationEnv:
 
     def observe(self) -> torch.Tensor:
         """[N, obs_dim] observation of the current state."""
-        return _as_tensor(self._observe(self._state()))
+        return as_tensor(self._observe(self._state()))
 
     def state_dict(self) -> dict:
         """Everything needed to continue exactly here (checkpoints): episode bookkeeping and
         the simulator's state."""
         state = self.sim.state()
         arrays = {"clip": self.clip, "start": self.start, "t": self.t,
-                  "targets": _host(self.targets),
+                  "targets": host(self.targets),
                   "qpos": state.qpos, "qvel": state.qvel, "clip_steps": self.clip_steps,
                   "clip_terms": self.clip_terms}
         return {k: torch.from_numpy(np.array(v)) for k, v in arrays.items()}  # torch: safe load
@@ -295,20 +292,20 @@ class ImitationEnv:
             reward = reward - xp.where(grace, parts["power"], 0.0)
             parts["power"] = xp.where(grace, 0.0, parts["power"])
         far = self.far_from_reference(state.body_pos, ref["body_pos"])
-        terminated = _host(far) | unstable  # the bookkeeping's (a bool per env)
+        terminated = host(far) | unstable  # the bookkeeping's (a bool per env)
         self._count_outcomes(terminated)
         truncated = ~terminated & (self.at_clip_end() | (self.t >= self.cfg.max_episode_steps))
         obs = self._observe(state)
         done = np.flatnonzero(terminated | truncated)
         error = xp.mean(xp.linalg.vector_norm(state.body_pos - ref["body_pos"], axis=-1))
-        info = {"reward_terms": {k: _as_tensor(v, np.float32) for k, v in parts.items()},
+        info = {"reward_terms": {k: as_tensor(v, np.float32) for k, v in parts.items()},
                 "metrics": {"unstable": float(unstable.sum()), "mean_body_error_m": float(error)},
-                "final_obs": _as_tensor(obs).clone()}
+                "final_obs": as_tensor(obs).clone()}
         if done.size and self.auto_reset:
             self._reset_random(done)
             obs[done] = self._observe(self._state().rows(done), done)
-        return (_as_tensor(obs), _as_tensor(reward, np.float32),
-                _as_tensor(self._to_task(terminated)), _as_tensor(self._to_task(truncated)),
+        return (as_tensor(obs), as_tensor(reward, np.float32),
+                as_tensor(self._to_task(terminated)), as_tensor(self._to_task(truncated)),
                 info)
 
     def far_from_reference(self, body_pos_w, ref_pos_w):
@@ -341,16 +338,3 @@ def termination_body_ids(names: tuple[str, ...]) -> np.ndarray:
     if not names:
         return np.arange(sk.NUM_BODIES)
     return np.array([sk.BODY_NAMES.index(n) for n in names])
-
-
-def _host(x) -> np.ndarray:
-    """A NumPy array or a tensor (any device) as a NumPy array."""
-    return x.detach().cpu().numpy() if torch.is_tensor(x) else np.asarray(x)
-
-
-def _as_tensor(x, dtype=None) -> torch.Tensor:
-    """A NumPy array (wrapped, as ``torch.from_numpy``) or a tensor (kept on its device), cast
-    to the NumPy ``dtype`` when given."""
-    if torch.is_tensor(x):
-        return x if dtype is None else x.to(torch.from_numpy(np.zeros(0, dtype)).dtype)
-    return torch.from_numpy(x if dtype is None else x.astype(dtype))

@@ -37,6 +37,7 @@ from pdc.data import rotations as rot
 from pdc.data.motionlib import MotionLibrary
 from pdc.envs import schedule as sch
 from pdc.envs import tabletop_terms as tt
+from pdc.envs.arrays import as_tensor, host, to_task
 from pdc.envs.latent import LatentActions, proprioception_of
 from pdc.envs.observations import heading_inverse, rot6d, to_heading
 from pdc.envs.tabletop_episodes import EpisodeTracker
@@ -150,12 +151,8 @@ class TabletopEnv:
                        ("lo", lo), ("hi", hi), ("scale", self.action_scale))}
 
     def _to_task(self, x):
-        """A host array in the kind the step's math runs on: itself (NumPy), or a tensor on
-        the simulator's device (floats in its ``torch_dtype``)."""
-        if not self.device_resident:
-            return x
-        t = torch.as_tensor(np.asarray(x), device=self.device)
-        return t.to(self.sim.torch_dtype) if t.is_floating_point() else t
+        """A host array in the kind the step's math runs on (``pdc.envs.arrays.to_task``)."""
+        return to_task(x, self.device_resident, self.sim)
 
     def _state(self):
         """The simulator's state in the task's array kind."""
@@ -223,7 +220,7 @@ class TabletopEnv:
         self.far_steps[ids] = 0
         self.touched[ids] = False
         state = self._state().rows(ids)
-        self.hand_dist_prev[ids] = _host(tt.hand_distance(
+        self.hand_dist_prev[ids] = host(tt.hand_distance(
             *self._hand_and_pregrasp(state, ids)[::2]))
         self.tracker.start(ids, self.obj_start[ids, 2])
         return state
@@ -351,7 +348,7 @@ class TabletopEnv:
     def observation_groups(self, state=None, ids=None) -> dict[str, torch.Tensor]:
         state = state if state is not None else self._state()
         prop = proprioception_of(state)
-        return {"proprio": prop, "privileged": _as_tensor(self.privileged(state, ids))}
+        return {"proprio": prop, "privileged": as_tensor(self.privileged(state, ids))}
 
     def observe(self) -> torch.Tensor:
         groups = self.observation_groups()
@@ -401,10 +398,10 @@ class TabletopEnv:
         state = self._state()
         ctx = self._context(state)
         reward, parts = combine(self.REWARD_TERMS, self.reward_cfg, ctx)
-        ends = {k: _host(v) for k, v in tt.terminations(self.term_cfg, ctx).items()}
+        ends = {k: host(v) for k, v in tt.terminations(self.term_cfg, ctx).items()}
         terminated = np.logical_or.reduce([unstable, *ends.values()])
-        self.hand_dist_prev = _host(ctx["hand_dist"])
-        info = {"reward_terms": {k: _as_tensor(v, np.float32) for k, v in parts.items()},
+        self.hand_dist_prev = host(ctx["hand_dist"])
+        info = {"reward_terms": {k: as_tensor(v, np.float32) for k, v in parts.items()},
                 "metrics": {"unstable": float(unstable.sum()),
                             **{f"end_{k}": float(v.mean()) for k, v in ends.items()},
                             "hand_pregrasp_distance_m": self._approach_distance(ctx)}}
@@ -431,17 +428,17 @@ class TabletopEnv:
             groups["proprio"][done] = fresh["proprio"]
             obs[done] = _state_obs(fresh)
         self._proprio = groups["proprio"]
-        return (obs, _as_tensor(reward, np.float32), _as_tensor(self._to_task(terminated)),
-                _as_tensor(self._to_task(truncated)), info)
+        return (obs, as_tensor(reward, np.float32), as_tensor(self._to_task(terminated)),
+                as_tensor(self._to_task(truncated)), info)
 
     @staticmethod
     def _approach_distance(ctx: dict) -> float:
         """Mean used-hand distance to the pre-grasp over the envs still approaching (0 if
         none is)."""
-        before = _host(ctx["before"])
+        before = host(ctx["before"])
         if not before.any():
             return 0.0
-        return float(_host(tt.mean_used(ctx["hand_dist"], ctx["hand_used"]))[before].mean())
+        return float(host(tt.mean_used(ctx["hand_dist"], ctx["hand_used"]))[before].mean())
 
     _HOST_KEYS = ("before", "carry", "hand_used", "touch", "obj_pos", "target_pos", "hand_dist")
 
@@ -449,7 +446,7 @@ class TabletopEnv:
         """The context keys the episode tracker reads, on the host (``ctx`` itself there)."""
         if not self.device_resident:
             return ctx
-        return {k: _host(ctx[k]) for k in self._HOST_KEYS}
+        return {k: host(ctx[k]) for k in self._HOST_KEYS}
 
     def _context(self, state) -> dict:
         """The reward / termination context of this step (``tabletop_terms``); also advances
@@ -459,9 +456,9 @@ class TabletopEnv:
         obj_pos, _ = self._object_pose(state)
         touch = self._touch(state)
         used = self.hand_used()
-        held = tt.correct_touch(_host(touch), used)
+        held = tt.correct_touch(host(touch), used)
         self.touched |= held
-        far = carry & (np.linalg.norm(_host(obj_pos) - self.goal, axis=-1)
+        far = carry & (np.linalg.norm(host(obj_pos) - self.goal, axis=-1)
                        > self.cfg.far_distance)
         self.far_steps = np.where(far, self.far_steps + 1, 0)
         eye, gaze = self._eye_gaze(state)
@@ -481,7 +478,7 @@ class TabletopEnv:
 
     def state_dict(self) -> dict:
         state = self.sim.state()
-        arrays = {k: _host(getattr(self, k)) for k in self._STATE_KEYS}
+        arrays = {k: host(getattr(self, k)) for k in self._STATE_KEYS}
         arrays.update(qpos=state.qpos, qvel=state.qvel)
         return {"arrays": {k: torch.from_numpy(np.array(v)) for k, v in arrays.items()},
                 "tracker": self.tracker.state_dict()}
@@ -516,20 +513,6 @@ def object_xy(rng: np.random.Generator, k: int, region_min: np.ndarray, region_m
 def _state_obs(groups: dict[str, torch.Tensor]) -> torch.Tensor:
     """The oracle's observation: ``concat(proprio, privileged)``."""
     return torch.cat([groups["proprio"], groups["privileged"]], dim=1)
-
-
-def _host(x) -> np.ndarray:
-    """A NumPy array or a tensor (any device) as a NumPy array (the array itself on the
-    host)."""
-    return x.detach().cpu().numpy() if torch.is_tensor(x) else np.asarray(x)
-
-
-def _as_tensor(x, dtype=None) -> torch.Tensor:
-    """A NumPy array (wrapped, as ``torch.from_numpy``) or a tensor (kept on its device), cast
-    to the NumPy ``dtype`` when given."""
-    if torch.is_tensor(x):
-        return x if dtype is None else x.to(torch.from_numpy(np.zeros(0, dtype)).dtype)
-    return torch.from_numpy(x if dtype is None else x.astype(dtype))
 
 
 def _rows(ids):

@@ -1,0 +1,31 @@
+"""The two array kinds a task step computes in (issue 20, docs/gpu_backend.md): NumPy on the
+host (the C backend's fast path) or torch tensors on the simulator's device
+(``device_resident``), with the same functions (the array API)."""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+
+def host(x) -> np.ndarray:
+    """A NumPy array or a tensor (any device) as a NumPy array (the array itself on the
+    host)."""
+    return x.detach().cpu().numpy() if torch.is_tensor(x) else np.asarray(x)
+
+
+def as_tensor(x, dtype=None) -> torch.Tensor:
+    """A NumPy array (wrapped, as ``torch.from_numpy``) or a tensor (kept on its device), cast
+    to the NumPy ``dtype`` when given."""
+    if torch.is_tensor(x):
+        return x if dtype is None else x.to(torch.from_numpy(np.zeros(0, dtype)).dtype)
+    return torch.from_numpy(x if dtype is None else x.astype(dtype))
+
+
+def to_task(x, resident: bool, sim):
+    """A host array in the kind the step's math runs on: itself (NumPy) unless ``resident``,
+    else a tensor on ``sim.torch_device`` (floats in ``sim.torch_dtype``)."""
+    if not resident:
+        return x
+    t = torch.as_tensor(np.asarray(x), device=sim.torch_device)
+    return t.to(sim.torch_dtype) if t.is_floating_point() else t
