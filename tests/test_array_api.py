@@ -206,3 +206,20 @@ def test_device_resident_imitation_steps_as_the_host_path(mini_library):
     assert set(dev[3]) == set(host[3])
     for key in host[3]:
         torch.testing.assert_close(dev[3][key], host[3][key], rtol=0, atol=1e-9)
+
+
+def test_a_swapped_reference_reaches_the_device(mini_library):
+    """DAgger's reference noise replaces ``env._ref`` (``pdc.train.prior``): the resident env
+    must track the new reference, as the host path does."""
+    lib = MotionLibrary.load(mini_library)
+    rewards = {}
+    for resident in (False, True):
+        sim = CpuSimulator(build_model(), 2, num_threads=1)
+        env = ImitationEnv(ImitationConfig(num_envs=2, device_resident=resident), lib, sim,
+                           np.random.default_rng(0))
+        env.reset()
+        env.step(torch.zeros(2, env.act_dim))
+        env._ref = {k: v + 0.05 if k == "body_pos" else v for k, v in env._ref.items()}
+        rewards[resident] = env.step(torch.zeros(2, env.act_dim))[1]
+        sim.close()
+    torch.testing.assert_close(rewards[True], rewards[False], rtol=0, atol=1e-6)

@@ -100,7 +100,7 @@ class ImitationEnv:
         # where the step's math runs: the host (NumPy) or the simulator's device (torch)
         self.device_resident = bool(cfg.device_resident)
         self.device = sim.torch_device if self.device_resident else torch.device("cpu")
-        self._task_ref = {k: self._to_task(v) for k, v in self._ref.items()}
+        self._task_ref, self._task_ref_of = None, None  # _ref on the device, and its source
         self._k = {k: self._to_task(v) for k, v in
                    (("lo", lo), ("hi", hi), ("scale", self.action_scale), ("kp", self.kp),
                     ("kd", self.kd), ("lead", self.velocity_lead))}
@@ -129,6 +129,9 @@ class ImitationEnv:
         """The reference at ``frames`` in the task's array kind (host NumPy or device torch)."""
         if not self.device_resident:
             return self._ref_at(frames)
+        if self._task_ref_of is not self._ref:  # first use, or the reference was swapped
+            self._task_ref = {k: self._to_task(v) for k, v in self._ref.items()}  # (DAgger's
+            self._task_ref_of = self._ref                                           # noise)
         index = torch.from_numpy(np.asarray(frames)).to(self.device)
         return {k: v[index] for k, v in self._task_ref.items()}
 

@@ -38,6 +38,7 @@ from pdc.config import from_dict
 from pdc.data.motionlib import MotionLibrary
 from pdc.envs.reference_noise import (ReferenceFK, arm_dofs, perturbed_reference,
                                       smooth_offsets)
+from pdc.envs.arrays import as_tensor
 from pdc.envs.latent import LatentActions, split_imitation_obs
 from pdc.envs import residual_basis
 from pdc.eval.authority import AuthorityConfig, rollout_authority
@@ -171,7 +172,7 @@ class AbsoluteTeacher(torch.nn.Module):
     def action_mean(self, obs: torch.Tensor) -> torch.Tensor:
         actions = self.policy.action_mean(obs)
         if self.residual:
-            actions = actions + torch.from_numpy(self.env.reference_action()).to(actions)
+            actions = actions + as_tensor(self.env.reference_action()).to(actions)
         return actions
 
 
