@@ -105,6 +105,7 @@ distill_prior:
   num_threads: 0
   nproc: 1                 # processes, torchrun data-parallel (docs/distributed.md)
   sim_backend: cpu          # cpu | warp (MuJoCo Warp, the [warp] extra: docs/gpu_backend.md)
+  device_resident: false    # true: DAgger (env math, teacher, student) on the sim's device
   torch_threads: 1          # tiny networks on a shared CPU: one intra-op thread is fastest
   init_mean_pose: true
   init_normalizer_from_teacher: true

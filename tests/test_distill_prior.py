@@ -326,3 +326,28 @@ def test_cpu_run_prior_distils_from_the_imitators_long_run(teacher, mini_library
     assert {"prior", "prior_over_uniform"} <= set(r["metrics"]["standing"])
     assert "s0.36" in r["metrics"]["authority"] and r["metrics"]["teacher"]["clips"]
     assert (root / "docs/img/pulse_x_cpu_run.png").stat().st_size > 5000
+
+
+def test_device_resident_dagger_trains_as_the_host_path(teacher, mini_library, tmp_path):
+    """``distill_prior.device_resident`` (issue 20): DAgger with the env's step math, the
+    teacher and the student on the simulator's device; on the C backend (CPU tensors) the host
+    run's student, and the env hands the evaluation back to the host."""
+    params = {}
+    for resident in (False, True):
+        cfg = from_dict(DistillPriorConfig, _section(3, 100, device_resident=resident))
+        trainer, _ = build_trainer(cfg, _paths(tmp_path / str(resident), teacher, mini_library))
+        assert trainer.env.device_resident is resident
+        trainer.learn(None, None)
+        params[resident] = [p.detach().clone() for p in trainer.model.parameters()]
+        if resident:
+            trainer.env.set_device_resident(False)
+            obs, reward, *_ = trainer.env.step(torch.zeros(8, trainer.env.act_dim))
+            assert not trainer.env.device_resident and isinstance(trainer.env.targets, np.ndarray)
+            assert torch.isfinite(obs).all() and torch.isfinite(reward).all()
+        trainer.env.sim.close()
+    for a, b in zip(params[True], params[False]):
+        torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-6)
+    fresh, _ = build_trainer(from_dict(DistillPriorConfig, _section(3, 100)),
+                             _paths(tmp_path / "fresh", teacher, mini_library))
+    fresh.env.sim.close()  # 3 iterations changed the student: the comparison means something
+    assert any(not torch.equal(a, b) for a, b in zip(params[False], fresh.model.parameters()))

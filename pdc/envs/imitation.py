@@ -22,6 +22,7 @@ the host). The functions are the same (``observations``, ``imitation_terms``: th
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -139,6 +140,17 @@ class ImitationEnv:
     def _to_task(self, x):
         """A host array in the kind the step's math runs on (``pdc.envs.arrays.to_task``)."""
         return to_task(x, self.device_resident, self.sim)
+
+    def set_device_resident(self, resident: bool) -> None:
+        """Move the step's math to the simulator's device (True) or to the host (False), in
+        the middle of a run: the PD targets follow, the reference is copied on first use."""
+        targets = host(self.targets).astype(np.float64)
+        self.device_resident = bool(resident)
+        self.device = self.sim.torch_device if self.device_resident else torch.device("cpu")
+        self.cfg = dataclasses.replace(self.cfg, device_resident=self.device_resident)
+        self._k = {k: self._to_task(host(v)) for k, v in self._k.items()}
+        self._task_ref, self._task_ref_of = None, None
+        self.targets = self._to_task(targets)
 
     def _state(self):
         """The simulator's state in the task's array kind."""

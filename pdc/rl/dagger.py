@@ -103,8 +103,9 @@ class DaggerCollector:
             lengths += float(self.ep_length[done].sum())
             self.ep_length[done] = 0
             self.first = done.clone()
-        rollout = LabelledRollout(torch.stack(obs_t), torch.stack(act_t).float(),
-                                  torch.stack(lab_t).float(), torch.stack(first_t))
+        obs = torch.stack(obs_t)  # on the env's device, and the episode starts beside it
+        rollout = LabelledRollout(obs, torch.stack(act_t).float(), torch.stack(lab_t).float(),
+                                  torch.stack(first_t).to(obs.device))
         acc = {  # name -> (sum, count), pooled over ranks
             "dagger/action_mse": (float((rollout.actions - rollout.labels).square().mean()), 1),
             "episode/length": (lengths, n_episodes), "episode/count": (float(n_episodes), 1),

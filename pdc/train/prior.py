@@ -99,6 +99,9 @@ class DistillPriorConfig:
     dist_backend: str = "auto"  # auto (gloo; cpu:gloo,cuda:nccl with CUDA) | gloo | nccl
     sim_backend: str = "cpu"  # cpu (MuJoCo C, threads) | warp (MuJoCo Warp: docs/gpu_backend.md)
     sim_device: str = ""      # warp: "cuda:0", "cpu"; empty: per rank's GPU, else Warp's CPU
+    # DAgger on the simulator's device: the env's step math (env.device_resident), the teacher
+    # and the student there; the evaluation afterwards runs on the host (docs/gpu_backend.md)
+    device_resident: bool = False
     init_mean_pose: bool = True  # decoder output bias = the library's mean-pose action
     init_normalizer_from_teacher: bool = True  # start the input statistics at the teacher's
     reset_pose_noise: float = 0.0  # rad: episodes start this far (std) off the reference pose,
@@ -225,8 +228,8 @@ class PriorTrainer:
         """The rollout action: D(s_p, z), z ~ q(z | s_p, s_g) (sampled, for exploration)."""
         proprio, goal = split_imitation_obs(obs)
         q = self.model.encode(proprio, goal)
-        return self.model.decode(proprio, q.sample(torch.randn(q.mean.shape,
-                                                               generator=self.generator)))
+        noise = torch.randn(q.mean.shape, generator=self.generator).to(q.mean.device)
+        return self.model.decode(proprio, q.sample(noise))
 
     def teacher_act(self, obs: torch.Tensor) -> torch.Tensor:
         return self.teacher.action_mean(obs)
@@ -241,11 +244,11 @@ class PriorTrainer:
         for _ in range(d.epochs):
             for idx in env_minibatches(rollout.obs.shape[1], d.minibatches, self.generator):
                 noise = torch.randn((proprio.shape[0], len(idx), self.model.latent_dim),
-                                    generator=self.generator)
+                                    generator=self.generator).to(proprio.device)
                 drop = None
                 if self.cfg.loss.prior_mean_dropout > 0:
-                    drop = torch.rand((proprio.shape[0], len(idx)), generator=self.generator
-                                      ) < self.cfg.loss.prior_mean_dropout
+                    drop = (torch.rand((proprio.shape[0], len(idx)), generator=self.generator
+                                       ) < self.cfg.loss.prior_mean_dropout).to(proprio.device)
                 total, parts = distill_loss(self.model, proprio[:, idx], goal[:, idx],
                                             rollout.labels[:, idx], rollout.first[:, idx],
                                             noise, self.cfg.loss, kl_weight, drop)
@@ -379,7 +382,8 @@ def build_trainer(cfg: DistillPriorConfig, paths: PriorPaths
     teacher_cfg = from_dict(TrainImitatorConfig, teacher_resolved["train_imitator"])
     library = MotionLibrary.load(paths.motions)
     env_cfg = dataclasses.replace(teacher_cfg.env, residual_actions=False,  # students: absolute
-                                  reset_pose_noise=cfg.reset_pose_noise)
+                                  reset_pose_noise=cfg.reset_pose_noise,
+                                  device_resident=cfg.device_resident)
     if cfg.reference_noise.sd > 0:  # perturbed references: let the teacher pull the arms back
         env_cfg = dataclasses.replace(env_cfg,
                                       termination_distance=cfg.reference_noise.termination_distance)
@@ -395,6 +399,8 @@ def build_trainer(cfg: DistillPriorConfig, paths: PriorPaths
         model.set_action_bias(torch.from_numpy(env.mean_pose_action()).float())
     if cfg.init_normalizer_from_teacher:
         init_normalizers(model, teacher)
+    model.to(env.device)  # cfg.device_resident: DAgger beside the simulation (a GPU)
+    policy.to(env.device)
     resolved = {"distill_prior": dataclasses.asdict(cfg), "obs_dim": env.obs_dim,
                 "teacher": str(paths.teacher), "teacher_revision": teacher_resolved["revision"],
                 "teacher_sha256": _sha256(paths.teacher / "policy.pt"),
@@ -432,6 +438,10 @@ def distill_prior(cfg: DistillPriorConfig, paths: PriorPaths) -> dict | None:
         return None
 
     model.eval()
+    if env.device_resident:  # the evaluation's recorders and rollouts are host code
+        env.set_device_resident(False)
+        model.cpu()
+        teacher.policy.cpu()
     trainer.restore_reference()  # evaluate on the library, from the reference, PHC's termination
     env.cfg = dataclasses.replace(env.cfg, reset_pose_noise=0.0,
                                   termination_distance=resolved["teacher_termination_distance"])
