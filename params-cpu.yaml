@@ -23,6 +23,6 @@ train_oracle:               # through models/pulse_x_cpu (the prior's long run),
     lr_min: 0.00005         # iterations)
     lr_max: 0.0003
   runner:
-    iterations: 1500        # 3.07M samples (75x the mini run): about 70 minutes on 2 cores
+    iterations: 1500        # 3.07M samples (75x the mini run): ~1.1 h alone on 2 cores
     save_every: 150
     keep_checkpoints: 10

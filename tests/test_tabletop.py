@@ -428,3 +428,16 @@ def test_device_resident_oracle_steps_as_the_host_path(inputs):
     torch.testing.assert_close(dev[3], host[3], rtol=0, atol=1e-6, equal_nan=True)
     for key, value in host[4]["arrays"].items():
         torch.testing.assert_close(dev[4]["arrays"][key], value, rtol=0, atol=1e-9)
+
+
+def test_oracle_reach_reports_where_a_standing_humanoids_hands_stop(inputs):
+    """``pdc.tools.oracle_reach`` (docs/prior.md): the prior's mean action stands still, so
+    the root stays put and the hands stay far (the spawn is 0.25-0.45 m from the table) and
+    short of the object, in the frame the figures name."""
+    from pdc.tools.oracle_reach import reach_offsets
+    env = _env(inputs, n=4, seed=2, latent_basis=8)
+    r = reach_offsets(env, lambda o: torch.zeros(len(o), env.act_dim), seed=2)
+    env.close()
+    env.sim.close()
+    assert abs(r["root_forward_m"]) < 0.05
+    assert r["hand_distance_median_m"] > 0.2 and r["forward_short_m"] > 0.1
