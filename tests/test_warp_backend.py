@@ -1,5 +1,6 @@
 """The backend switch (pdc.sim.factory, pdc.vision.factory) and the MuJoCo Warp backend, run on
-Warp's CPU device against the MuJoCo C backend: one step and one render agree within the
+``WARP_DEVICE`` (Warp's CPU device here; a GPU where there is one) against the MuJoCo C
+backend: one step and one render agree within the
 tolerances of docs/gpu_backend.md. The Warp tests skip when the ``warp`` extra is not installed;
 the switch's errors are checked always."""
 
@@ -23,6 +24,12 @@ from pdc.vision import make_render_pool
 STEP_TOL = {"qpos": 2e-5, "body_pos": 2e-5, "body_quat": 2e-5, "dof_pos": 2e-5,
             "qvel": 5e-4, "dof_vel": 5e-4, "body_vel": 5e-4, "body_angvel": 5e-4,
             "contact_force": 0.1}  # rad, m, m/s, rad/s, N (hand contact forces here: ~60 N)
+
+
+# the Warp device under test: PDC_TEST_DEVICE (e.g. "cuda:0"), else the first GPU torch sees,
+# else Warp's CPU device; the same tests then check the CUDA path on a GPU machine
+WARP_DEVICE = os.environ.get("PDC_TEST_DEVICE") or ("cuda:0" if torch.cuda.is_available()
+                                                    else "cpu")
 
 
 @pytest.fixture(scope="module")
@@ -80,7 +87,7 @@ def contact_states(model, rng):
 def test_one_step_matches_the_c_backend(model, mjw):
     qpos, qvel, targets = contact_states(model, np.random.default_rng(0))
     cpu = make_simulator("cpu", model, 2, num_threads=1)
-    warp = make_simulator("warp", model, 2, device="cpu")
+    warp = make_simulator("warp", model, 2, device=WARP_DEVICE)
     assert (warp.dt, warp.nq, warp.nv, warp.nu) == (cpu.dt, cpu.nq, cpu.nv, cpu.nu)
     np.testing.assert_array_equal(warp.ctrl_range, cpu.ctrl_range)
     for sim in (cpu, warp):
@@ -102,8 +109,8 @@ def test_one_step_matches_the_c_backend(model, mjw):
 
 def test_unstable_env_is_reset_and_counted(model, mjw):
     qpos, qvel, targets = contact_states(model, np.random.default_rng(1))
-    ref = make_simulator("warp", model, 2, device="cpu")
-    sim = make_simulator("warp", model, 2, device="cpu")
+    ref = make_simulator("warp", model, 2, device=WARP_DEVICE)
+    sim = make_simulator("warp", model, 2, device=WARP_DEVICE)
     for s in (ref, sim):
         s.reset(np.arange(2), qpos, qvel)
     ref.set_targets(targets)
@@ -141,7 +148,7 @@ def test_one_render_matches_opengl(model, mjw):
     qpos = looking_down(model, np.random.default_rng(0))
     w, h = 48, 40
     kw = dict(depth=True, segmentation=True)
-    with make_render_pool("warp", model, CAMERA_NAMES, w, h, device="cpu", **kw) as pool:
+    with make_render_pool("warp", model, CAMERA_NAMES, w, h, device=WARP_DEVICE, **kw) as pool:
         a = pool.render(qpos)
     assert a["rgb"].shape == (2, 3, h, w, 3) and a["rgb"].dtype == np.uint8
     assert a["depth"].dtype == np.float32 and a["seg"].dtype == np.int32
@@ -171,7 +178,7 @@ def test_the_sim_backend_param_picks_the_backend(mjw, mini_library):
     from pdc.train.imitator import TrainImitatorConfig, make_env
     library = MotionLibrary.load(mini_library)
     cfg = from_dict(TrainImitatorConfig, {"num_envs": 2, "sim_backend": "warp",
-                                          "sim_device": "cpu"})
+                                          "sim_device": WARP_DEVICE})
     env = make_env(cfg, library)
     try:
         assert isinstance(env.sim, WarpSimulator)
@@ -191,7 +198,7 @@ def test_torch_state_and_torch_targets_match_the_host_path(model, mjw):
     the worlds exactly as the same targets from NumPy do."""
     rng = np.random.default_rng(0)
     qpos, qvel, targets = contact_states(model, rng)
-    sims = [make_simulator("warp", model, 2, device="cpu") for _ in range(2)]
+    sims = [make_simulator("warp", model, 2, device=WARP_DEVICE) for _ in range(2)]
     for sim in sims:
         sim.reset(np.arange(2), qpos, qvel)
     sims[0].set_targets(targets)
@@ -229,7 +236,7 @@ def test_device_resident_imitation_on_warp_trains_and_steps_as_the_host_path(mjw
     rewards = {}
     for resident in (False, True):
         cfg = from_dict(TrainImitatorConfig, {
-            "num_envs": 2, "sim_backend": "warp", "sim_device": "cpu",
+            "num_envs": 2, "sim_backend": "warp", "sim_device": WARP_DEVICE,
             "env": {"residual_actions": True, "device_resident": resident}})
         env = make_env(cfg, library)
         try:
@@ -246,7 +253,7 @@ def test_device_resident_imitation_on_warp_trains_and_steps_as_the_host_path(mjw
         finally:
             env.sim.close()
     torch.testing.assert_close(rewards[True], rewards[False], rtol=1e-4, atol=1e-4)
-    cfg = {"num_envs": 2, "sim_backend": "warp", "sim_device": "cpu",
+    cfg = {"num_envs": 2, "sim_backend": "warp", "sim_device": WARP_DEVICE,
            "env": {"residual_actions": True, "device_resident": True},
            "ppo": {"horizon": 4, "minibatches": 1, "epochs": 1},
            "runner": {"iterations": 2, "save_every": 2, "progress": False}}
