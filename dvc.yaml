@@ -171,6 +171,7 @@ stages:
     deps:
       - stages/distill_prior.py
       - pdc/train/prior.py
+      - pdc/train/prior_config.py
       - pdc/train/imitator.py
       - pdc/train/resume.py
       - pdc/train/policy_io.py
@@ -243,6 +244,7 @@ stages:
       - pdc/train/policy_io.py
       - pdc/train/provenance.py
       - pdc/envs/tabletop.py
+      - pdc/envs/tabletop_starts.py
       - pdc/envs/tabletop_scene.py
       - pdc/envs/tabletop_terms.py
       - pdc/envs/tabletop_episodes.py
@@ -322,6 +324,7 @@ stages:
       - pdc/train/policy_io.py
       - pdc/train/provenance.py
       - pdc/envs/tabletop.py
+      - pdc/envs/tabletop_starts.py
       - pdc/envs/tabletop_scene.py
       - pdc/envs/tabletop_terms.py
       - pdc/envs/tabletop_episodes.py
@@ -410,6 +413,7 @@ stages:
       - pdc/envs/kitchen_view.py
       - pdc/envs/multi_scene.py
       - pdc/envs/tabletop.py
+      - pdc/envs/tabletop_starts.py
       - pdc/envs/tabletop_scene.py
       - pdc/envs/tabletop_terms.py
       - pdc/envs/tabletop_episodes.py

@@ -29,3 +29,20 @@ def to_task(x, resident: bool, sim):
         return x
     t = torch.as_tensor(np.asarray(x), device=sim.torch_device)
     return t.to(sim.torch_dtype) if t.is_floating_point() else t
+
+
+class DeviceArrays:
+    """Where an env's step math runs (``device_resident``): the host (NumPy) or the
+    simulator's device (torch). Needs ``self.sim``; sets ``device_resident`` and ``device``."""
+
+    def _init_device(self, resident: bool) -> None:
+        self.device_resident = bool(resident)
+        self.device = self.sim.torch_device if self.device_resident else torch.device("cpu")
+
+    def _to_task(self, x):
+        """A host array in the kind the step's math runs on (``to_task``)."""
+        return to_task(x, self.device_resident, self.sim)
+
+    def _state(self):
+        """The simulator's state in the task's array kind."""
+        return self.sim.torch_state() if self.device_resident else self.sim.state()

@@ -33,7 +33,7 @@ from pdc.config import from_dict
 from pdc.data import rotations as rot
 from pdc.data.motionlib import MotionLibrary
 from pdc.envs import imitation_terms as terms
-from pdc.envs.arrays import as_tensor, host, to_task
+from pdc.envs.arrays import DeviceArrays, as_tensor, host
 from pdc.envs.observations import imitation_goal, proprioception
 from pdc.envs.terms import TermConfig, combine
 from pdc.humanoid import skeleton as sk
@@ -77,7 +77,7 @@ class ImitationConfig:
     rewards: dict = field(default_factory=_default_rewards)
 
 
-class ImitationEnv:
+class ImitationEnv(DeviceArrays):
     """Batched imitation env over a ``Simulator`` (the ``pdc.rl`` VecEnv contract)."""
 
     def __init__(self, cfg: ImitationConfig, library: MotionLibrary, sim: Simulator,
@@ -98,9 +98,7 @@ class ImitationEnv:
         self.action_scale = cfg.action_scale * 0.5 * (hi - lo)
         self.kp, self.kd = sim.pd_gains
         self.velocity_lead = self.kd / np.maximum(self.kp, 1e-9)  # s, per actuator
-        # where the step's math runs: the host (NumPy) or the simulator's device (torch)
-        self.device_resident = bool(cfg.device_resident)
-        self.device = sim.torch_device if self.device_resident else torch.device("cpu")
+        self._init_device(cfg.device_resident)  # the step's math: host (NumPy) or device
         self._task_ref, self._task_ref_of = None, None  # _ref on the device, and its source
         self._k = {k: self._to_task(v) for k, v in
                    (("lo", lo), ("hi", hi), ("scale", self.action_scale), ("kp", self.kp),
@@ -137,24 +135,15 @@ class ImitationEnv:
         return {k: v[index] for k, v in self._task_ref.items()}
 
     # -- the task's array kind ---------------------------------------------------------------
-    def _to_task(self, x):
-        """A host array in the kind the step's math runs on (``pdc.envs.arrays.to_task``)."""
-        return to_task(x, self.device_resident, self.sim)
-
     def set_device_resident(self, resident: bool) -> None:
         """Move the step's math to the simulator's device (True) or to the host (False), in
         the middle of a run: the PD targets follow, the reference is copied on first use."""
         targets = host(self.targets).astype(np.float64)
-        self.device_resident = bool(resident)
-        self.device = self.sim.torch_device if self.device_resident else torch.device("cpu")
+        self._init_device(resident)
         self.cfg = dataclasses.replace(self.cfg, device_resident=self.device_resident)
         self._k = {k: self._to_task(host(v)) for k, v in self._k.items()}
         self._task_ref, self._task_ref_of = None, None
         self.targets = self._to_task(targets)
-
-    def _state(self):
-        """The simulator's state in the task's array kind."""
-        return self.sim.torch_state() if self.device_resident else self.sim.state()
 
     def reference_body_pos(self) -> np.ndarray:
         """[N, 52, 3] reference body positions at the current step, world."""

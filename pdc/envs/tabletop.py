@@ -37,15 +37,15 @@ from pdc.data import rotations as rot
 from pdc.data.motionlib import MotionLibrary
 from pdc.envs import schedule as sch
 from pdc.envs import tabletop_terms as tt
-from pdc.envs.arrays import as_tensor, host, to_task
+from pdc.envs.arrays import DeviceArrays, as_tensor, host
 from pdc.envs.latent import LatentActions, proprioception_of
 from pdc.envs.observations import heading_inverse, rot6d, to_heading
 from pdc.envs.tabletop_episodes import EpisodeTracker
+from pdc.envs.tabletop_starts import StartPoses, object_xy
 from pdc.envs.tabletop_scene import TabletopScene
 from pdc.envs.terms import TermConfig, combine
 from pdc.humanoid import skeleton as sk
 from pdc.sim.base import Simulator
-from pdc.sim.frames import free_qvel_from_world
 
 HEAD = sk.BODY_NAMES.index("Head")
 FUTURE_STEPS = 10  # the oracle's future contact schedule: 10 points ...
@@ -96,7 +96,7 @@ class TabletopConfig:
         return int(round(seconds / dt))
 
 
-class TabletopEnv:
+class TabletopEnv(StartPoses, DeviceArrays):
     """Batched tabletop env over a ``Simulator`` of ``scene.model`` (the VecEnv contract)."""
 
     def __init__(self, cfg: TabletopConfig, scene: TabletopScene, library: MotionLibrary,
@@ -139,9 +139,8 @@ class TabletopEnv:
         self.gaze_local = rot.quat_rotate(cam.quat.copy(), np.array([0.0, 0.0, -1.0]))
         self.hq, self.hv = sim.humanoid_qpos_slice, sim.humanoid_qvel_slice
         self.qpos0 = scene.model.qpos0.copy()
-        # where the step's math runs: the host (NumPy) or the simulator's device (torch)
-        self.device_resident = bool(getattr(cfg, "device_resident", False))
-        self.device = sim.torch_device if self.device_resident else torch.device("cpu")
+        # the step's math: host (NumPy) or device (torch); the kitchen's config has no switch
+        self._init_device(getattr(cfg, "device_resident", False))
         if self.device_resident and latent is not None:
             latent.to(self.device)
         g = scene.grasps
@@ -149,14 +148,6 @@ class TabletopEnv:
                       (("hand_pos_o", g.hand_pos_o), ("hand_quat_o", g.hand_quat_o),
                        ("bps", g.bps), ("eye", self.eye_local), ("gaze", self.gaze_local),
                        ("lo", lo), ("hi", hi), ("scale", self.action_scale))}
-
-    def _to_task(self, x):
-        """A host array in the kind the step's math runs on (``pdc.envs.arrays.to_task``)."""
-        return to_task(x, self.device_resident, self.sim)
-
-    def _state(self):
-        """The simulator's state in the task's array kind."""
-        return self.sim.torch_state() if self.device_resident else self.sim.state()
 
     def _init_state(self) -> None:
         """The per-env episode state (zeros until ``reset``)."""
@@ -176,16 +167,6 @@ class TabletopEnv:
         self.render_backend, self.render_device = "cpu", ""  # pdc.vision.factory
         self._pool_key: tuple | None = None
         self._proprio: torch.Tensor | None = None
-
-    # -- set-up helpers ----------------------------------------------------------------------
-    def _standing_frames(self, lib: MotionLibrary) -> dict[str, np.ndarray]:
-        f = lib.frames
-        speed = np.linalg.norm(f["body_vel"][:, 0, :2], axis=-1)
-        ids = np.flatnonzero(speed < self.cfg.standing_speed)
-        if ids.size == 0:
-            ids = np.arange(lib.num_frames)
-        keys = ("root_pos", "root_quat", "dof_pos", "dof_vel", "body_vel", "body_angvel")
-        return {k: f[k][ids].astype(np.float64) for k in keys}
 
     # -- resets ------------------------------------------------------------------------------
     def _reset_envs(self, ids: np.ndarray):
@@ -224,36 +205,6 @@ class TabletopEnv:
             *self._hand_and_pregrasp(state, ids)[::2]))
         self.tracker.start(ids, self.obj_start[ids, 2])
         return state
-
-    def _humanoid_start(self, f: np.ndarray, xy: np.ndarray, yaw: np.ndarray):
-        """Full-model (qpos [K, nq], qvel [K, nv]): the standing library frames ``f`` [K]
-        (indices into ``_starts``) with the root moved to ``xy`` [K, 2] and the heading turned
-        to ``yaw`` [K] (velocities turned with it); the rest at the model's default pose."""
-        s, k = self._starts, len(xy)
-        q_inv = heading_inverse(s["root_quat"][f])
-        turn = rot.quat_mul(_yaw_quat(yaw), q_inv)  # heading -> yaw
-        root_quat = rot.quat_normalize(rot.quat_mul(turn, s["root_quat"][f]))
-        root_pos = np.c_[xy, s["root_pos"][f, 2]]
-        qpos = np.tile(self.qpos0, (k, 1))
-        qvel = np.zeros((k, self.sim.nv))
-        qpos[:, self.hq] = np.concatenate([root_pos, root_quat, s["dof_pos"][f]], axis=1)
-        root_qvel = free_qvel_from_world(root_quat, rot.quat_rotate(turn, s["body_vel"][f, 0]),
-                                         rot.quat_rotate(turn, s["body_angvel"][f, 0]))
-        qvel[:, self.hv] = np.concatenate([root_qvel, s["dof_vel"][f]], axis=1)
-        return qpos, qvel
-
-    def _facing_quat(self, seq: np.ndarray, noise: np.ndarray,
-                     direction: np.ndarray | float = np.pi) -> np.ndarray:
-        """[K, 4] GRAB resting orientations turned about z so the used wrists' mean offset from
-        the object points along the world angle ``direction`` (default -x: toward the tabletop
-        humanoid), plus ``noise`` rad."""
-        g = self.scene.grasps
-        q = g.object_quat_w[seq]
-        wrist = rot.quat_rotate(q[:, None], g.hand_pos_o[seq, :, 0])  # [K, 2, 3]
-        used = g.hand_used[seq][..., None]
-        off = (wrist * used).sum(1) / np.maximum(used.sum(1), 1)
-        yaw = direction - np.arctan2(off[:, 1], off[:, 0]) + noise
-        return rot.quat_normalize(rot.quat_mul(_yaw_quat(yaw), q))
 
     def _new_goal(self, ids: np.ndarray) -> None:
         cfg, sc = self.cfg, self.scene
@@ -370,11 +321,10 @@ class TabletopEnv:
     def actions_to_targets(self, actions: torch.Tensor) -> np.ndarray:
         if self.cfg.action_space == "latent":
             actions = self.latent.actions(self._proprio, actions.float())
-        if self.device_resident:
-            a = actions.detach().to(self.device, self.sim.torch_dtype)
-            return torch.clip(self._task["scale"] * a, self._task["lo"], self._task["hi"])
-        a = actions.detach().cpu().numpy().astype(np.float64)
-        return np.clip(self.action_scale * a, self.ctrl_lo, self.ctrl_hi)
+        a = (actions.detach().to(self.device, self.sim.torch_dtype) if self.device_resident
+             else actions.detach().cpu().numpy().astype(np.float64))
+        k = self._task
+        return array_namespace(a).clip(k["scale"] * a, k["lo"], k["hi"])
 
     REWARD_TERMS = tt.REWARD_TERMS  # the registry ``combine`` reads (the kitchen adds drawer)
 
@@ -501,15 +451,6 @@ class TabletopEnv:
             self._pool = None
 
 
-def object_xy(rng: np.random.Generator, k: int, region_min: np.ndarray, region_max: np.ndarray,
-              depth: float, half_width: float) -> np.ndarray:
-    """[k, 2] uniform object positions on the table: the strip of the placement region within
-    ``depth`` of its near edge (smallest x) and with |y| <= ``half_width``."""
-    (x0, y0), (x1, y1) = region_min, region_max
-    return rng.uniform([x0, max(y0, -half_width)], [min(x1, x0 + depth), min(y1, half_width)],
-                       size=(k, 2))
-
-
 def _state_obs(groups: dict[str, torch.Tensor]) -> torch.Tensor:
     """The oracle's observation: ``concat(proprio, privileged)``."""
     return torch.cat([groups["proprio"], groups["privileged"]], dim=1)
@@ -518,9 +459,3 @@ def _state_obs(groups: dict[str, torch.Tensor]) -> torch.Tensor:
 def _rows(ids):
     """Index of the env rows ``ids`` (None: every env, as a view)."""
     return slice(None) if ids is None else ids
-
-
-def _yaw_quat(yaw: np.ndarray) -> np.ndarray:
-    yaw = np.asarray(yaw, dtype=np.float64)
-    z = np.zeros_like(yaw)
-    return np.stack([np.cos(yaw / 2), z, z, np.sin(yaw / 2)], axis=-1)

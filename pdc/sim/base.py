@@ -121,6 +121,9 @@ class Simulator(abc.ABC):
         if isinstance(targets, torch.Tensor):
             targets = targets.detach().cpu().numpy()
         targets = np.asarray(targets, dtype=np.float64)
-        if targets.shape != (self.num_envs, self.nu):
-            raise ValueError(f"targets must be [{self.num_envs}, {self.nu}], got {targets.shape}")
+        self._check_target_shape(targets.shape)
         return targets
+
+    def _check_target_shape(self, shape) -> None:
+        if tuple(shape) != (self.num_envs, self.nu):
+            raise ValueError(f"targets must be [{self.num_envs}, {self.nu}], got {tuple(shape)}")

@@ -135,9 +135,7 @@ class WarpSimulator(Simulator):
 
     def set_targets(self, targets) -> None:
         if isinstance(targets, torch.Tensor) and targets.device == self.torch_device:
-            if tuple(targets.shape) != (self.num_envs, self.nu):
-                raise ValueError(f"targets must be [{self.num_envs}, {self.nu}], got "
-                                 f"{tuple(targets.shape)}")
+            self._check_target_shape(targets.shape)
             t = targets.detach().to(torch.float32)
             self._bad_ctrl = (~(t.abs() <= MAX_CTRL).all(dim=1)).cpu().numpy()
             self._wp.to_torch(self._d.ctrl).copy_(t)

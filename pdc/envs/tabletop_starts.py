@@ -1,0 +1,73 @@
+"""The tabletop task's episode starts (``TabletopEnv`` and the kitchen's ``KitchenEnv`` mix
+them in): standing library frames as humanoid starts, turned to a heading and moved to a spawn
+point; objects at their GRAB resting orientation turned so the pre-grasp faces the humanoid;
+object positions on the table."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pdc.data import rotations as rot
+from pdc.data.motionlib import MotionLibrary
+from pdc.envs.observations import heading_inverse
+from pdc.sim.frames import free_qvel_from_world
+
+
+class StartPoses:
+    """Needs ``cfg.standing_speed``, ``_starts`` (``_standing_frames``' result), ``qpos0``,
+    ``hq`` / ``hv`` (the humanoid's qpos / qvel slices), ``sim`` and ``scene.grasps``."""
+
+    def _standing_frames(self, lib: MotionLibrary) -> dict[str, np.ndarray]:
+        f = lib.frames
+        speed = np.linalg.norm(f["body_vel"][:, 0, :2], axis=-1)
+        ids = np.flatnonzero(speed < self.cfg.standing_speed)
+        if ids.size == 0:
+            ids = np.arange(lib.num_frames)
+        keys = ("root_pos", "root_quat", "dof_pos", "dof_vel", "body_vel", "body_angvel")
+        return {k: f[k][ids].astype(np.float64) for k in keys}
+
+    def _humanoid_start(self, f: np.ndarray, xy: np.ndarray, yaw: np.ndarray):
+        """Full-model (qpos [K, nq], qvel [K, nv]): the standing library frames ``f`` [K]
+        (indices into ``_starts``) with the root moved to ``xy`` [K, 2] and the heading turned
+        to ``yaw`` [K] (velocities turned with it); the rest at the model's default pose."""
+        s, k = self._starts, len(xy)
+        q_inv = heading_inverse(s["root_quat"][f])
+        turn = rot.quat_mul(yaw_quat(yaw), q_inv)  # heading -> yaw
+        root_quat = rot.quat_normalize(rot.quat_mul(turn, s["root_quat"][f]))
+        root_pos = np.c_[xy, s["root_pos"][f, 2]]
+        qpos = np.tile(self.qpos0, (k, 1))
+        qvel = np.zeros((k, self.sim.nv))
+        qpos[:, self.hq] = np.concatenate([root_pos, root_quat, s["dof_pos"][f]], axis=1)
+        root_qvel = free_qvel_from_world(root_quat, rot.quat_rotate(turn, s["body_vel"][f, 0]),
+                                         rot.quat_rotate(turn, s["body_angvel"][f, 0]))
+        qvel[:, self.hv] = np.concatenate([root_qvel, s["dof_vel"][f]], axis=1)
+        return qpos, qvel
+
+    def _facing_quat(self, seq: np.ndarray, noise: np.ndarray,
+                     direction: np.ndarray | float = np.pi) -> np.ndarray:
+        """[K, 4] GRAB resting orientations turned about z so the used wrists' mean offset from
+        the object points along the world angle ``direction`` (default -x: toward the tabletop
+        humanoid), plus ``noise`` rad."""
+        g = self.scene.grasps
+        q = g.object_quat_w[seq]
+        wrist = rot.quat_rotate(q[:, None], g.hand_pos_o[seq, :, 0])  # [K, 2, 3]
+        used = g.hand_used[seq][..., None]
+        off = (wrist * used).sum(1) / np.maximum(used.sum(1), 1)
+        yaw = direction - np.arctan2(off[:, 1], off[:, 0]) + noise
+        return rot.quat_normalize(rot.quat_mul(yaw_quat(yaw), q))
+
+
+def object_xy(rng: np.random.Generator, k: int, region_min: np.ndarray, region_max: np.ndarray,
+              depth: float, half_width: float) -> np.ndarray:
+    """[k, 2] uniform object positions on the table: the strip of the placement region within
+    ``depth`` of its near edge (smallest x) and with |y| <= ``half_width``."""
+    (x0, y0), (x1, y1) = region_min, region_max
+    return rng.uniform([x0, max(y0, -half_width)], [min(x1, x0 + depth), min(y1, half_width)],
+                       size=(k, 2))
+
+
+def yaw_quat(yaw: np.ndarray) -> np.ndarray:
+    """[..., 4] rotations about z by ``yaw`` [...] rad."""
+    yaw = np.asarray(yaw, dtype=np.float64)
+    z = np.zeros_like(yaw)
+    return np.stack([np.cos(yaw / 2), z, z, np.sin(yaw / 2)], axis=-1)
