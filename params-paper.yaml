@@ -13,6 +13,8 @@ mini_data:
   grab: true
   table_height: 0.9
   random_reaches: 12
+  table_reaches: 12
+  reach_table_height: 0.75
 retarget:
   seed: 0
   fps: 30.0

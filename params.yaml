@@ -8,6 +8,8 @@ mini_data:
   grab: true
   table_height: 0.9     # m, GRAB table top
   random_reaches: 12    # extra reaching clips to random points (what the latent prior encodes)
+  table_reaches: 12     # clips reaching down to just above a table top (the tabletop's pre-grasps)
+  reach_table_height: 0.75  # m, that top: the tabletop's (synth_kitchens) and the counters' 0.72-0.76
 
 retarget:
   seed: 0

@@ -24,12 +24,14 @@ from pdc.data.mini.pose import BODY, Rig, identity_track
 REPO = Path(__file__).resolve().parents[1]
 SCALE = 0.5  # clips at half their nominal length: walks still take several steps
 REACHES = 2  # random reaching clips (params: 12)
+TABLE_REACHES = 2  # reaches down to the table (params: 12)
 
 
 @pytest.fixture(scope="module")
 def mini(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("mini")
-    generate_mini(out, MiniDataConfig(seed=0, duration_scale=SCALE, random_reaches=REACHES))
+    generate_mini(out, MiniDataConfig(seed=0, duration_scale=SCALE, random_reaches=REACHES,
+                                      table_reaches=TABLE_REACHES))
     return out
 
 
@@ -49,8 +51,8 @@ def _grab_seq(path: Path) -> dict:
 
 
 def test_file_tree(mini):
-    specs = clip_specs(MiniDataConfig(random_reaches=REACHES))
-    assert len(specs) == len(CLIPS) + REACHES
+    specs = clip_specs(MiniDataConfig(random_reaches=REACHES, table_reaches=TABLE_REACHES))
+    assert len(specs) == len(CLIPS) + REACHES + TABLE_REACHES
     expected = {f"amass/{c.relpath}" for c in specs} | {"amass/MiniSet/subject2/shape.npz"}
     expected |= {f"grab/{s.relpath}" for s in grab.SEQUENCES}
     expected |= {f"grab/{grab.MESH_DIR}/{n}.ply" for n in
@@ -171,7 +173,8 @@ def test_meshes_load_watertight(mini):
 
 def test_same_seed_same_bytes_other_seed_other_motion(mini, tmp_path):
     generate_mini(tmp_path / "again", MiniDataConfig(seed=0, duration_scale=SCALE,
-                                                     random_reaches=REACHES))
+                                                     random_reaches=REACHES,
+                                                     table_reaches=TABLE_REACHES))
     assert _hashes(tmp_path / "again") == _hashes(mini)
     generate_mini(tmp_path / "other", MiniDataConfig(seed=1, duration_scale=SCALE, grab=False))
     walk = "amass/MiniSet/subject2/walk_straight_poses.npz"
@@ -246,6 +249,31 @@ def test_random_reaches_go_to_different_points_in_front(rig):
     assert np.linalg.norm(tips[0] - tips[2]) > 0.02  # same hand, other target
 
 
+def test_table_reaches_bring_the_hand_down_to_the_table(rig):
+    """Each table reach holds its wrist within 0.25 m above the table top (the tabletop task's
+    pre-grasp heights, 0.06-0.12 m above it, which the shoulder-relative random reaches stay
+    0.3 m or more above) and 0.35-0.67 m from where the pelvis stood, with the feet on the
+    floor; the other hand stays down; a farther, lower target bends the body further."""
+    table = 0.75
+    for seed, side in ((1, "L"), (2, "R"), (3, "L"), (4, "R")):
+        m = motions.reach_table(rig, 30.0, 0.5, np.random.default_rng(seed), side,
+                                table_height=table)
+        pos, _ = rig.fk(m.local_h, m.pelvis_w)
+        hold = int(0.55 * m.num_frames)
+        wrist = pos[hold, BODY[f"{side}_Wrist"]]
+        assert table + 0.03 <= wrist[2] <= table + 0.25, wrist
+        assert 0.35 <= np.linalg.norm(wrist[:2] - pos[0, 0, :2]) <= 0.67
+        other = BODY[f"{'R' if side == 'L' else 'L'}_Wrist"]
+        assert np.linalg.norm(pos[hold, other] - pos[0, other]) < 0.2
+        feet = stance_feet(rig, m.local_h, m.pelvis_w)
+        heights = np.stack([feet["L_height"], feet["R_height"]], axis=1)
+        assert np.abs(heights).max() < 0.02  # both soles on the floor, every frame
+    far = np.array([0.6, 0.0, table + 0.05])
+    near = np.array([0.35, 0.0, table + 0.2])
+    assert motions.bend_over(rig, "L", far, 0.0, 0.0, True) > \
+        motions.bend_over(rig, "L", near, 0.0, 0.0, True) + 0.1
+
+
 def test_contact_ids():
     ids = grasp.GRAB_CONTACT_IDS
     assert len(ids) == 55 and ids["Body"] == 1 and ids["L_Hand"] == 21 and ids["R_Hand"] == 22
@@ -270,7 +298,8 @@ def test_stage_help_and_run(mini, tmp_path):
     assert result.returncode == 0 and "--out" in result.stdout and "--params" in result.stdout
     params = tmp_path / "params.yaml"
     params.write_text(yaml.safe_dump({"mini_data": {"seed": 0, "duration_scale": SCALE,
-                                                    "random_reaches": REACHES}}))
+                                                    "random_reaches": REACHES,
+                                                    "table_reaches": TABLE_REACHES}}))
     out = tmp_path / "raw"
     result = subprocess.run([sys.executable, "stages/mini_data.py", "--out", str(out),
                              "--params", str(params)], cwd=REPO, capture_output=True, text=True,
@@ -279,4 +308,4 @@ def test_stage_help_and_run(mini, tmp_path):
     assert _hashes(out) == _hashes(mini)
     amass, grab_files = len(list((out / "amass").rglob("*.npz"))), len(grab.SEQUENCES) + 6
     assert f"mini_data: {amass} AMASS and {grab_files} GRAB files" in result.stdout
-    assert amass == len(CLIPS) + REACHES + 1  # the clips, the reaches, shape.npz
+    assert amass == len(CLIPS) + REACHES + TABLE_REACHES + 1  # clips, reaches, shape.npz

@@ -7,6 +7,8 @@ Output (``out`` is the dataset root, e.g. ``data/raw/mini``)::
     amass/MiniLab/trial01/<clip>_stageii.npz    more SMPL-X files (gender stored as bytes)
     amass/MiniReach/subject3/reach_random_<k>_<side>_stageii.npz   ``random_reaches`` reaches to
                                                 random points in front (alternating hands)
+    amass/MiniReach/subject3/reach_table_<k>_<side>_stageii.npz    ``table_reaches`` reaches down
+                                                to just above a table top (alternating hands)
     grab/s1/<object>_lift.npz ...               GRAB sequences
     grab/tools/object_meshes/contact_meshes/<object>.ply, table.ply
 
@@ -41,6 +43,8 @@ class MiniDataConfig:
     grab: bool = True
     table_height: float = 0.9  # m, GRAB table top
     random_reaches: int = 12  # extra clips reaching to random points (the prior's variety)
+    table_reaches: int = 12  # clips reaching down to just above a table top ...
+    reach_table_height: float = 0.75  # ... this high (m): the tabletop's and kitchens' tops
 
 
 @dataclass(frozen=True)
@@ -81,8 +85,9 @@ REACH_FOLDER = "MiniReach/subject3"
 
 
 def clip_specs(cfg: MiniDataConfig) -> tuple[ClipSpec, ...]:
-    """Every AMASS clip of the config: ``CLIPS`` then ``cfg.random_reaches`` random reaches
-    (hands alternating, left first; each its own random target from its index's generator).
+    """Every AMASS clip of the config: ``CLIPS``, then ``cfg.random_reaches`` random reaches,
+    then ``cfg.table_reaches`` reaches down to the table (each family with hands alternating,
+    left first; each clip its own random target from its index's generator).
     Without the random reaches a latent prior has little to encode: from a state of one of
     eight clips the next action is nearly determined, so its decoder learns to ignore z."""
     reaches = []
@@ -90,6 +95,12 @@ def clip_specs(cfg: MiniDataConfig) -> tuple[ClipSpec, ...]:
         side = "LR"[k % 2]
         make = functools.partial(motions.reach_random, side=side)
         reaches.append(ClipSpec(f"{REACH_FOLDER}/reach_random_{k:02d}_{side.lower()}_stageii.npz",
+                                make, "smplx", 60.0, np.float32, True, "neutral"))
+    for k in range(cfg.table_reaches):  # after the others: their generators stay as they were
+        side = "LR"[k % 2]
+        make = functools.partial(motions.reach_table, side=side,
+                                 table_height=cfg.reach_table_height)
+        reaches.append(ClipSpec(f"{REACH_FOLDER}/reach_table_{k:02d}_{side.lower()}_stageii.npz",
                                 make, "smplx", 60.0, np.float32, True, "neutral"))
     return CLIPS + tuple(reaches)  # SMPL-H subject folders get a shape.npz
 
@@ -103,8 +114,12 @@ def _betas(seed: int, folder: str) -> np.ndarray:
 def write_amass(out: Path, cfg: MiniDataConfig, rig: Rig) -> list[Path]:
     """Write the AMASS clips under ``out``; returns their paths."""
     paths = []
-    if cfg.random_reaches < 0:
-        raise ValueError(f"mini_data.random_reaches must be >= 0, got {cfg.random_reaches}")
+    for key in ("random_reaches", "table_reaches"):
+        if getattr(cfg, key) < 0:
+            raise ValueError(f"mini_data.{key} must be >= 0, got {getattr(cfg, key)}")
+    if not 0.3 <= cfg.reach_table_height <= 1.2:
+        raise ValueError("mini_data.reach_table_height must be a table top height in m "
+                         f"(0.3-1.2), got {cfg.reach_table_height}")
     for k, spec in enumerate(clip_specs(cfg)):
         rng = np.random.default_rng([cfg.seed, k])
         motion = spec.make(rig, spec.fps, cfg.duration_scale, rng, fingers=spec.fingers)

@@ -60,6 +60,18 @@ def lean_over(local: np.ndarray, lean: np.ndarray | float, side: np.ndarray | fl
     bend_trunk(local, lean=0.4 * np.asarray(lean), side=side, twist=twist)
 
 
+def knee_dip(local: np.ndarray, thigh: np.ndarray | float, shank: np.ndarray | float) -> None:
+    """Bend the knees (in place): each thigh turns forward by ``thigh`` rad and each shank by
+    ``shank`` rad from the vertical, so the hips sink and move back over the feet (as in
+    ``crouch``; ``pose.flat_feet`` levels the feet afterwards)."""
+    num = local.shape[0]
+    thigh, shank = np.broadcast_to(thigh, (num,)), np.broadcast_to(shank, (num,))
+    for side in ("L", "R"):
+        hip, knee = BODY[f"{side}_Hip"], BODY[f"{side}_Knee"]
+        local[:, hip] = local[:, hip] @ hinge_rot(f"{side}_Hip", y=-thigh)
+        local[:, knee] = local[:, knee] @ hinge_rot(f"{side}_Knee", y=thigh + shank)
+
+
 def _place(rig: Rig, name: str, fps: float, local: np.ndarray, rng: np.random.Generator,
            fingers: bool, pelvis: np.ndarray | None = None) -> Motion:
     if pelvis is None:
@@ -199,12 +211,58 @@ def reach_random(rig: Rig, fps: float, scale: float, rng: np.random.Generator, s
                     f"reach_random_{side.lower()}hand", fingers)
 
 
+def reach_table(rig: Rig, fps: float, scale: float, rng: np.random.Generator, side: str,
+                fingers: bool = True, table_height: float = 0.75) -> Motion:
+    """Reach one hand down to a point just above a table in front, bending over (trunk lean and
+    knee dip) as far as that needs: the tabletop task's pre-grasp workspace (the wrist 0.35-0.6
+    m ahead of the standing pelvis, up to 0.3 m to either side, 0.05-0.2 m above a top at
+    ``table_height``), which the shoulder-relative ``reach_random`` targets stay above."""
+    sign = arms.SIDE_SIGN[side]
+    target = np.array([rng.uniform(0.35, 0.6), rng.uniform(-0.3, 0.3),
+                       table_height + rng.uniform(0.05, 0.2)])
+    bend, twist = 0.3 * target[1], 0.5 * target[1] + 0.05 * sign
+    u = bend_over(rig, side, target, bend, twist, fingers)
+    fingers_dir = [1.0, 0.3 * target[1], -0.6]
+    palm = [0.0, -sign, 0.0] if rng.random() < 0.5 else [0.0, 0.0, -1.0]
+    frame = hand_frame(side, fingers_dir, palm)
+    return reach_to(rig, fps, scale, rng, side, None, (BEND_LEAN * u, bend, twist), frame,
+                    f"reach_table_{side.lower()}hand", fingers, target_w=target,
+                    knees=(BEND_THIGH * u, BEND_SHANK * u))
+
+
+TABLE_REACH = 0.97  # the largest wrist-to-shoulder distance, as a fraction of the arm's length
+BEND_LEAN, BEND_THIGH, BEND_SHANK = 0.8, 0.6, 0.35  # rad at a full bend (u = 1): trunk, knees
+
+
+def bend_over(rig: Rig, side: str, target_w: np.ndarray, bend: float, twist: float,
+              fingers: bool) -> float:
+    """The smallest bend ``u`` (0-1 in steps of 0.05: trunk lean ``BEND_LEAN * u``, thighs
+    ``BEND_THIGH * u`` and shanks ``BEND_SHANK * u`` forward) at which the ``side`` shoulder of
+    the body, feet pinned, is within ``TABLE_REACH`` of its arm's length of ``target_w``
+    (canonical frame, pelvis at the origin standing); 1 if none is."""
+    arm = (np.linalg.norm(rig.offsets[BODY[f"{side}_Elbow"]])
+           + np.linalg.norm(rig.offsets[BODY[f"{side}_Wrist"]]))
+    for u in np.linspace(0.0, 1.0, 21):
+        local = standing_track(2, fingers)  # frame 0 standing, frame 1 bent: pinned feet
+        bent = np.array([0.0, 1.0])
+        lean_over(local, BEND_LEAN * u * bent, side=bend * bent, twist=twist * bent)
+        knee_dip(local, BEND_THIGH * u * bent, BEND_SHANK * u * bent)
+        flat_feet(local)
+        pos, _ = rig.fk(local, ground_and_pin(rig, local))
+        if np.linalg.norm(target_w - pos[1, BODY[f"{side}_Shoulder"]]) <= TABLE_REACH * arm:
+            return float(u)
+    return 1.0
+
+
 def reach_to(rig: Rig, fps: float, scale: float, rng: np.random.Generator, side: str,
-             offset: np.ndarray, trunk: tuple[float, float, float], frame: np.ndarray,
-             name: str, fingers: bool = True) -> Motion:
-    """Reach the wrist to ``offset`` (m, from the shoulder, canonical frame) with world rotation
-    ``frame`` [3, 3], the trunk bent by ``trunk`` = (lean, side, twist) rad at the target; close
-    the fingers, hold, come back. Keyframes at 12, 45, 62 and 95 % of the 5 s (x ``scale``)."""
+             offset: np.ndarray | None, trunk: tuple[float, float, float], frame: np.ndarray,
+             name: str, fingers: bool = True, target_w: np.ndarray | None = None,
+             knees: tuple[float, float] = (0.0, 0.0)) -> Motion:
+    """Reach the wrist to ``offset`` (m, from the shoulder, canonical frame), or to the fixed
+    point ``target_w`` (canonical frame, the standing pelvis at the origin), with world
+    rotation ``frame`` [3, 3], the trunk bent by ``trunk`` = (lean, side, twist) rad at the
+    target, and the knees by ``knees`` = (thigh, shank) rad (``knee_dip``); close the fingers,
+    hold, come back. Keyframes at 12, 45, 62 and 95 % of the 5 s (x ``scale``)."""
     duration = 5.0 * scale
     t = frame_times(duration, fps)
     num = len(t)
@@ -214,12 +272,15 @@ def reach_to(rig: Rig, fps: float, scale: float, rng: np.random.Generator, side:
     lean, bend, twist = trunk
     local = standing_track(num, fingers)
     lean_over(local, lean * w, side=bend * w, twist=twist * w)
+    if any(knees):
+        knee_dip(local, knees[0] * w, knees[1] * w)
     flat_feet(local)
     pelvis = ground_and_pin(rig, local)
     # targets: from the resting wrist to the reach target (relative to the shoulder) and back
     rest_pos, rest_rot = arms.wrist_pose(rig, local, pelvis, side)
     pos, _ = rig.fk(local, pelvis)
-    target = pos[:, BODY[f"{side}_Shoulder"]] + offset
+    target = (pos[:, BODY[f"{side}_Shoulder"]] + offset if target_w is None
+              else np.broadcast_to(np.asarray(target_w, float), rest_pos.shape))
     wrist_w = (1.0 - w[:, None]) * rest_pos + w[:, None] * target
     q_rest = rot.matrix_to_quat(rest_rot)
     q_goal = np.broadcast_to(rot.matrix_to_quat(frame), q_rest.shape)
