@@ -84,6 +84,13 @@ def test_training_mechanics_resume_curve_and_mismatch(mini_library, tmp_path):
     other["ppo"] = {**other["ppo"], "action_sigma": 0.2}
     with pytest.raises(CheckpointMismatch, match="ppo.action_sigma"):
         train_imitator(from_dict(TrainImitatorConfig, other), _paths(tmp_path, mini_library))
+    # and so can another motion library (a regenerated mini data set): same params, a changed
+    # file, the checkpoint's input fingerprint differs
+    changed = tmp_path / "motions_changed.npz"
+    changed.write_bytes(mini_library.read_bytes() + b"\0")
+    same = _section(iterations=42, save_every=20)
+    with pytest.raises(CheckpointMismatch, match="input motions"):
+        train_imitator(from_dict(TrainImitatorConfig, same), _paths(tmp_path, changed))
 
 
 def _run_stage(params: Path, root: Path, motions: Path):
@@ -149,3 +156,24 @@ def test_cpu_run_trains_in_its_own_folders_and_writes_result_and_curve(mini_libr
     again = run("train_imitator", params, overrides, **out)
     assert again["samples"] == r["samples"] and again["hours"] == r["hours"]
     assert again["metrics"] == r["metrics"]
+
+
+def test_input_fingerprints_follow_weights_and_data_not_reports(tmp_path):
+    """A folder's fingerprint changes with its weights, data and scenes, not with the metrics
+    or README an evaluation rewrites beside them; a checkpoint without fingerprints (older
+    than them) is accepted."""
+    from pdc.train.resume import changed_inputs, fingerprint, input_fingerprints
+    prior = tmp_path / "prior"
+    prior.mkdir()
+    (prior / "pulse.pt").write_bytes(b"weights")
+    (prior / "metrics.json").write_text("{}")
+    before = fingerprint(prior)
+    (prior / "metrics.json").write_text('{"success_rate": 1}')
+    (prior / "README.md").write_text("re-evaluated")
+    assert fingerprint(prior) == before
+    (prior / "pulse.pt").write_bytes(b"retrained")
+    assert fingerprint(prior) != before
+    now = input_fingerprints({"prior": prior, "absent": tmp_path / "missing.npz"})
+    assert set(now) == {"prior"}
+    assert changed_inputs({"prior": before}, now) == ["input prior"]
+    assert changed_inputs(None, now) == [] and changed_inputs({"prior": now["prior"]}, now) == []

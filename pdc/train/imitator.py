@@ -35,7 +35,8 @@ from pdc.rl.runner import Runner
 from pdc.sim.factory import make_simulator
 from pdc.train.policy_io import copy_history, load_policy, save_policy
 from pdc.train.provenance import git_revision
-from pdc.train.resume import CheckpointMismatch, check_resumable  # noqa: F401 (re-exported)
+from pdc.train.resume import (CheckpointMismatch, check_resumable,  # noqa: F401 (re-exported)
+                              input_fingerprints)
 
 log = logging.getLogger(__name__)
 
@@ -121,13 +122,14 @@ def train_imitator(cfg: TrainImitatorConfig, paths: ImitatorPaths) -> dict | Non
     log.info("exploration noise on the PD targets: median %.3f rad (joints %.3f to %.3f)",
              noise["median"], noise["min"], noise["max"])
 
-    check_resumable(paths.checkpoints, cfg)  # before anything is written there
+    fingerprints = input_fingerprints({"motions": paths.motions})
+    check_resumable(paths.checkpoints, cfg, inputs=fingerprints)  # before anything is written
     untrained_path = paths.checkpoints / "untrained_metrics.json"
     if main and not untrained_path.exists():  # measured once, before training, to compare
         write_json(untrained_path, evaluate_imitation(env, deterministic(policy))["summary"])
     resolved = {"train_imitator": dataclasses.asdict(cfg), "obs_dim": env.obs_dim,
                 "act_dim": env.act_dim, "motions": str(paths.motions),
-                "revision": git_revision()}
+                "input_sha256": fingerprints, "revision": git_revision()}
     try:
         runner = Runner(env, policy, cfg.ppo, cfg.runner, paths.checkpoints,
                         log_dir=paths.checkpoints / "tensorboard",

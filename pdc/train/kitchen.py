@@ -40,7 +40,7 @@ from pdc.sim.factory import make_simulator
 from pdc.train.oracle import OutputPaths, train_resumable
 from pdc.train.policy_io import copy_history, save_policy
 from pdc.train.provenance import git_revision
-from pdc.train.resume import check_resumable
+from pdc.train.resume import check_resumable, input_fingerprints
 from pdc.train.tabletop import (evaluator, load_tabletop_policy, log_frames,
                                 use_render_backend)
 
@@ -196,7 +196,11 @@ def train_kitchen(cfg: TrainKitchenConfig, inputs: KitchenPaths, out: OutputPath
                          f"/ acts {tabletop['act_dim']}, the kitchen gives {env.obs_dim} / "
                          f"{env.act_dim}")
     out.checkpoints.mkdir(parents=True, exist_ok=True)
-    check_resumable(out.checkpoints, cfg, "train_kitchen")  # before anything is written there
+    fingerprints = input_fingerprints({"kitchens": inputs.kitchens, "objects": inputs.objects,
+                                       "pregrasps": inputs.pregrasps, "motions": inputs.motions,
+                                       "prior": Path(inputs.prior) / "pulse.pt",
+                                       "tabletop": Path(inputs.tabletop) / "policy.pt"})
+    check_resumable(out.checkpoints, cfg, "train_kitchen", fingerprints)  # before any writing
     before_path = out.checkpoints / "warm_start_metrics.json"
     if main and not before_path.exists():  # the tabletop policy here, before kitchen training
         policy.eval()
@@ -208,7 +212,7 @@ def train_kitchen(cfg: TrainKitchenConfig, inputs: KitchenPaths, out: OutputPath
                 "act_dim": env.act_dim, "critic_obs_dim": env.critic_obs_dim,
                 "scenes": [e.env.scene_name for e in env.envs],
                 "inputs": {k: str(v) for k, v in dataclasses.asdict(inputs).items()},
-                "revision": git_revision()}
+                "input_sha256": fingerprints, "revision": git_revision()}
     runner, train_seconds = train_resumable(env, policy, cfg, "train_kitchen", resolved,
                                             out.checkpoints)
     if not main:

@@ -35,7 +35,7 @@ from pdc.rl.runner import Runner
 from pdc.sim.factory import make_simulator
 from pdc.train.policy_io import copy_history, load_policy, save_policy
 from pdc.train.provenance import git_revision
-from pdc.train.resume import CheckpointMismatch, check_resumable
+from pdc.train.resume import CheckpointMismatch, check_resumable, input_fingerprints
 
 log = logging.getLogger(__name__)
 
@@ -163,6 +163,14 @@ def deterministic(policy):
     return lambda obs: policy.action_mean(obs)
 
 
+def tabletop_fingerprints(inputs: TabletopPaths) -> dict[str, str]:
+    """What a tabletop stage's checkpoints were trained on (``check_resumable``): the scene,
+    objects, pre-grasps, library and the prior's weights."""
+    return input_fingerprints({"scene": inputs.scene, "objects": inputs.objects,
+                               "pregrasps": inputs.pregrasps, "motions": inputs.motions,
+                               "prior": Path(inputs.prior) / "pulse.pt"})
+
+
 @distributed.training_process
 def train_oracle(cfg: TrainOracleConfig, inputs: TabletopPaths, out: OutputPaths
                  ) -> dict | None:
@@ -177,7 +185,8 @@ def train_oracle(cfg: TrainOracleConfig, inputs: TabletopPaths, out: OutputPaths
         policy.set_action_bias(torch.from_numpy(env.mean_pose_action()).float())
     policy.to(env.device)  # env.device_resident: the learner beside the simulation (a GPU)
     out.checkpoints.mkdir(parents=True, exist_ok=True)
-    check_resumable(out.checkpoints, cfg, "train_oracle")  # before anything is written there
+    fingerprints = tabletop_fingerprints(inputs)
+    check_resumable(out.checkpoints, cfg, "train_oracle", fingerprints)  # before any writing
     untrained_path = out.checkpoints / "untrained_metrics.json"
     if main and not untrained_path.exists():  # measured once, before training, to compare
         result = evaluate_tabletop(env, deterministic(policy), cfg.eval_rounds, cfg.eval_seed)
@@ -185,7 +194,7 @@ def train_oracle(cfg: TrainOracleConfig, inputs: TabletopPaths, out: OutputPaths
     resolved = {"train_oracle": dataclasses.asdict(cfg), "obs_dim": env.obs_dim,
                 "act_dim": env.act_dim, "objects": env.scene.grasps.objects,
                 "inputs": {k: str(v) for k, v in dataclasses.asdict(inputs).items()},
-                "revision": git_revision()}
+                "input_sha256": fingerprints, "revision": git_revision()}
     runner, train_seconds = train_resumable(env, policy, cfg, "train_oracle", resolved,
                                             out.checkpoints)
     if not main:

@@ -59,6 +59,7 @@ from pdc.train.imitator import (CheckpointMismatch, TrainImitatorConfig, load_im
 from pdc.train.prior_config import (DistillLossConfig, DistillPriorConfig,  # noqa: F401
                                     PriorPaths, ReferenceNoiseConfig)
 from pdc.train.provenance import git_revision
+from pdc.train.resume import changed_inputs, input_fingerprints
 
 log = logging.getLogger(__name__)
 
@@ -270,6 +271,12 @@ class PriorTrainer:
                     f"{self.checkpoint_dir}: its checkpoints were written with another "
                     f"{'model' if key == 'pulse' else 'teacher'} ({key} differs); delete the "
                     "folder to distill from scratch")
+        changed = changed_inputs(s["config"].get("input_sha256"),
+                                  self.config.get("input_sha256"))
+        if changed:
+            raise CheckpointMismatch(
+                f"{self.checkpoint_dir}: its checkpoints were distilled from other inputs "
+                f"({', '.join(changed)}); delete the folder to distill from scratch")
         self.model.load_state_dict(s["model"])
         self.optimizer.load_state_dict(s["optimizer"])
         for group in self.optimizer.param_groups:  # a changed lr applies from here on
@@ -344,6 +351,7 @@ def build_trainer(cfg: DistillPriorConfig, paths: PriorPaths
                 "teacher_sha256": _sha256(paths.teacher / "policy.pt"),
                 "teacher_termination_distance": teacher_cfg.env.termination_distance,
                 "motions": str(paths.motions), "revision": git_revision(),
+                "input_sha256": input_fingerprints({"motions": paths.motions}),
                 "pulse": {"config": dataclasses.asdict(cfg.model),
                           "proprio_dim": model.proprio_dim, "goal_dim": model.goal_dim,
                           "act_dim": model.act_dim,

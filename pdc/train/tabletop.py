@@ -29,8 +29,8 @@ from pdc.io import write_json
 from pdc.models.visual import VisualActorCritic, VisualPolicyConfig
 from pdc.rl import distributed
 from pdc.rl.config import PPOConfig, RunnerConfig
-from pdc.train.oracle import (OutputPaths, TabletopPaths, make_tabletop_env, train_resumable,
-                              write_outputs)
+from pdc.train.oracle import (OutputPaths, TabletopPaths, make_tabletop_env,
+                              tabletop_fingerprints, train_resumable, write_outputs)
 from pdc.train.policy_io import load_policy
 from pdc.train.provenance import git_revision
 from pdc.train.resume import check_resumable
@@ -117,7 +117,8 @@ def train_tabletop(cfg: TrainTabletopConfig, inputs: TabletopPaths, out: OutputP
     if cfg.env.action_space == "joints" and cfg.init_mean_pose:
         policy.set_action_bias(torch.from_numpy(env.env.mean_pose_action()).float())
     out.checkpoints.mkdir(parents=True, exist_ok=True)
-    check_resumable(out.checkpoints, cfg, "train_tabletop")  # before anything is written there
+    fingerprints = tabletop_fingerprints(inputs)
+    check_resumable(out.checkpoints, cfg, "train_tabletop", fingerprints)  # before any writing
     untrained_path = out.checkpoints / "untrained_metrics.json"
     if main and not untrained_path.exists():  # measured once, before training, to compare
         result = evaluate_tabletop(env, evaluator(policy, env.num_envs), cfg.eval_rounds,
@@ -127,7 +128,7 @@ def train_tabletop(cfg: TrainTabletopConfig, inputs: TabletopPaths, out: OutputP
                 "act_dim": env.act_dim, "critic_obs_dim": env.critic_obs_dim,
                 "objects": env.scene.grasps.objects,
                 "inputs": {k: str(v) for k, v in dataclasses.asdict(inputs).items()},
-                "revision": git_revision()}
+                "input_sha256": fingerprints, "revision": git_revision()}
     runner, train_seconds = train_resumable(env, policy, cfg, "train_tabletop", resolved,
                                             out.checkpoints)
     if not main:
