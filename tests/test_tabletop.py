@@ -195,6 +195,26 @@ def test_standing_idle_earns_a_positive_reward_per_step(inputs):
     assert idle["per_step"] > 0.0 and idle["lowest_episode"] > 0.0, idle
 
 
+def test_start_poses_stand_upright(mini_library):
+    """Episodes start from upright, slow library frames (``MotionLibrary.standing_frames``):
+    never from the hold of a reach down to the table (the head ~0.25 m lower) or a crouch,
+    which the pelvis speed alone let in (a bent-over start paid a negative idle reward)."""
+    from pdc.data.motionlib import STANDING_HEAD_DROP, MotionLibrary
+    from pdc.humanoid import skeleton as sk
+
+    lib = MotionLibrary.load(mini_library)
+    ids = lib.standing_frames(0.3)
+    head = lib.frames["body_pos"][:, sk.BODY_NAMES.index("Head"), 2]
+    assert head[ids].min() >= np.percentile(head, 95) - STANDING_HEAD_DROP
+    for c, name in enumerate(lib.clip_names):
+        s, n = int(lib.clip_start[c]), int(lib.clip_length[c])
+        if "reach_table" in str(name):
+            hold = np.arange(s + int(0.5 * n), s + int(0.58 * n))
+            assert not np.isin(hold, ids).any(), name  # bent over: no start
+            assert s in ids, name  # its first frame stands
+    assert 0.3 * lib.num_frames < len(ids) < lib.num_frames
+
+
 def test_joint_action_space(inputs):
     env = _env(inputs, n=2, action_space="joints", terminations={})
     env.reset()

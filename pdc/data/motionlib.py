@@ -20,6 +20,7 @@ _SHAPES = {"root_pos": (3,), "root_quat": (4,), "dof_pos": (sk.NUM_DOFS,),
            "dof_vel": (sk.NUM_DOFS,), "body_pos": (sk.NUM_BODIES, 3),
            "body_quat": (sk.NUM_BODIES, 4), "body_vel": (sk.NUM_BODIES, 3),
            "body_angvel": (sk.NUM_BODIES, 3)}
+STANDING_HEAD_DROP = 0.08  # m below its upright height the head may be in a standing frame
 
 
 @dataclass
@@ -43,6 +44,19 @@ class MotionLibrary:
     @property
     def num_frames(self) -> int:
         return int(self.clip_length.sum())
+
+    def standing_frames(self, max_speed: float, max_head_drop: float = STANDING_HEAD_DROP
+                        ) -> np.ndarray:
+        """Indices of the frames where the body stands upright: the pelvis moving slower than
+        ``max_speed`` (m/s, horizontally) and the head within ``max_head_drop`` (m) of its
+        upright height (the library's 95th percentile), so a clip bent over a table or
+        crouching is no start pose; every frame if none qualifies."""
+        f = self.frames
+        speed = np.linalg.norm(f["body_vel"][:, 0, :2], axis=-1)
+        head = f["body_pos"][:, sk.BODY_NAMES.index("Head"), 2]
+        upright = head >= np.percentile(head, 95) - max_head_drop
+        ids = np.flatnonzero((speed < max_speed) & upright)
+        return ids if ids.size else np.arange(self.num_frames)
 
     def clip(self, index: int) -> dict[str, np.ndarray]:
         """Frame arrays of one clip."""

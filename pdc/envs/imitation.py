@@ -39,6 +39,8 @@ from pdc.envs.terms import TermConfig, combine
 from pdc.humanoid import skeleton as sk
 from pdc.sim.base import Simulator
 
+STANDING_SPEED = 0.3  # m/s: the mean pose is over library frames slower than this (upright)
+
 
 def _default_rewards() -> dict:
     return {"body_pos": {"weight": 0.5, "params": {"k": 100.0}},
@@ -239,9 +241,11 @@ class ImitationEnv(DeviceArrays):
 
     # -- step --------------------------------------------------------------------------------
     def mean_pose_action(self) -> np.ndarray:
-        """[act_dim] the action whose PD targets are the library's mean joint angles (a
-        standing pose, arms down): a better starting output for a policy than the T-pose."""
-        mean = self._ref["dof_pos"].mean(axis=0)
+        """[act_dim] the action whose PD targets are the mean joint angles of the library's
+        standing frames (``MotionLibrary.standing_frames``: upright, slow; a standing pose, arms
+        down): a better starting output for a policy than the T-pose. Over every frame, the
+        mini library's reaches down to a table bent the mean pose over (it fell)."""
+        mean = self._ref["dof_pos"][self.lib.standing_frames(STANDING_SPEED)].mean(axis=0)
         return np.clip(mean, self.ctrl_lo, self.ctrl_hi) / np.maximum(self.action_scale, 1e-6)
 
     def exploration_rad(self, sigma: float | np.ndarray) -> np.ndarray:

@@ -83,7 +83,7 @@ class TabletopConfig:
     object_half_width: float = 0.25   # m: and |y| below this
     object_yaw_noise: float = 0.5     # rad, about the orientation facing the humanoid
     spawn_yaw_noise: float = 0.3      # rad, about facing the table
-    standing_speed: float = 0.3       # m/s: library frames slower than this are start poses
+    standing_speed: float = 0.3       # m/s: upright library frames slower than this start
     far_distance: float = 0.25        # m, object to marker (the far_from_marker counter)
     lift_height: float = 0.05         # m above its start: the object counts as picked up
     success_distance: float = 0.25    # m to the marker: the object reached it

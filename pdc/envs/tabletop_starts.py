@@ -19,10 +19,7 @@ class StartPoses:
 
     def _standing_frames(self, lib: MotionLibrary) -> dict[str, np.ndarray]:
         f = lib.frames
-        speed = np.linalg.norm(f["body_vel"][:, 0, :2], axis=-1)
-        ids = np.flatnonzero(speed < self.cfg.standing_speed)
-        if ids.size == 0:
-            ids = np.arange(lib.num_frames)
+        ids = lib.standing_frames(self.cfg.standing_speed)  # upright, slow
         keys = ("root_pos", "root_quat", "dof_pos", "dof_vel", "body_vel", "body_angvel")
         return {k: f[k][ids].astype(np.float64) for k in keys}
 
