@@ -189,7 +189,8 @@ synth_kitchens:
 # an MLP in the PULSE-X latent space. Mini scale: a few minutes on 2 cores.
 train_oracle:
   seed: 0
-  num_envs: 16
+  num_envs: 64             # 64 envs x 40 iterations: 0.75-0.83 of the untrained distance over seeds
+                           # 0-2 (16 x 80 or x 120: 0.64-0.90, seed 0 the worst; docs/prior.md)
   num_threads: 0
   nproc: 1                 # processes, torchrun data-parallel (docs/distributed.md)
   sim_backend: cpu          # cpu | warp (MuJoCo Warp, the [warp] extra: docs/gpu_backend.md)
@@ -231,7 +232,7 @@ train_oracle:
     action_sigma: 1.0         # in the basis: a typical residual per direction (the paper's
                               # 0.36 is in raw latent units)
   runner:
-    iterations: 80            # 41k samples: about 2 minutes on 2 cores
+    iterations: 40            # 82k samples: about 3 minutes on 2 cores
     save_every: 20
     keep_checkpoints: 2
     seed: 0

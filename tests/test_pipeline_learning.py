@@ -3,9 +3,11 @@ params.yaml): in ``make test`` they check the results in the checkout, and ``.ci
 again after its ``make run``, on the results it has just produced.
 
 Issue 7's remaining check: the state oracle approaches the pre-grasp better than its untrained
-policy. Its margins hold across seeds: acting in the prior's residual basis, 80 iterations of the
-mini params gave 0.79, 0.86 and 0.81 of the untrained mean distance for seeds 0, 1 and 2, and
-0.84, 0.91 and 0.78 of its median (docs/prior.md), so the check asks for 0.9 and 0.95.
+policy. Its margins hold across seeds: acting in the prior's residual basis on the 32 mini clips
+(upright starts), 40 iterations at 64 envs (the mini params) gave 0.75, 0.83 and 0.82 of the
+untrained mean distance for seeds 0, 1 and 2, and 0.84, 0.86 and 0.90 of its median
+(docs/prior.md, "Issue 18, tenth session"), so the check asks for 0.9 and 0.95. (80 iterations
+at 16 envs gave 0.90 and 0.91 at seed 0: the check failed by 0.001.)
 """
 
 from __future__ import annotations
