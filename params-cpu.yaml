@@ -3,14 +3,14 @@
 # docs/img/<stage>_cpu_run.png (README, "Training the motion imitator").
 train_imitator:
   runner:
-    iterations: 2200        # 2.25M samples: about 1 hour on 2 cores
-    save_every: 100
-    keep_checkpoints: 30    # every one is evaluated for the curve
+    iterations: 2800        # 2.87M samples: about 1.3 hours on 2 cores (the committed run:
+    save_every: 100         # 2,200 on the 20 clips without table reaches, then 600 more on
+    keep_checkpoints: 30    # the 32); every checkpoint is evaluated for the curve
 distill_prior:              # from models/phc_x_cpu (the imitator's long run)
   dagger:
-    iterations: 240         # 123k samples: about 8 minutes on 2 cores (docs/prior.md)
-    save_every: 20
-    keep_checkpoints: 12
+    iterations: 600         # 307k samples: about 13 minutes on 2 cores (docs/prior.md; 240
+    save_every: 50          # left the student 0.28 below its teacher on the 32 clips, failing
+    keep_checkpoints: 12    # half the table reaches)
 train_oracle:               # through models/pulse_x_cpu (the prior's long run), in its
   num_envs: 64              # residual basis as the mini run (params.yaml: env.latent_basis);
                             # 64 envs: 1.7x the samples/s of 16 on 2 cores, KL 0.01 at lr 1.5e-4
@@ -23,6 +23,6 @@ train_oracle:               # through models/pulse_x_cpu (the prior's long run),
     lr_min: 0.00005         # iterations)
     lr_max: 0.0003
   runner:
-    iterations: 1500        # 3.07M samples (75x the mini run): ~1.1 h alone on 2 cores
-    save_every: 150
+    iterations: 500         # 1.02M samples (12.5x the mini run): ~22 min alone on 2 cores (the
+    save_every: 100         # ninth session's 1,500 plateaued after 150)
     keep_checkpoints: 10
