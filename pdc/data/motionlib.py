@@ -20,6 +20,7 @@ _SHAPES = {"root_pos": (3,), "root_quat": (4,), "dof_pos": (sk.NUM_DOFS,),
            "dof_vel": (sk.NUM_DOFS,), "body_pos": (sk.NUM_BODIES, 3),
            "body_quat": (sk.NUM_BODIES, 4), "body_vel": (sk.NUM_BODIES, 3),
            "body_angvel": (sk.NUM_BODIES, 3)}
+STANDING_SPEED = 0.3  # m/s: the pelvis moves slower than this in a standing frame
 STANDING_HEAD_DROP = 0.08  # m below its upright height the head may be in a standing frame
 
 

@@ -31,15 +31,13 @@ from array_api_compat import array_namespace
 
 from pdc.config import from_dict
 from pdc.data import rotations as rot
-from pdc.data.motionlib import MotionLibrary
+from pdc.data.motionlib import STANDING_SPEED, MotionLibrary
 from pdc.envs import imitation_terms as terms
 from pdc.envs.arrays import DeviceArrays, as_tensor, host
 from pdc.envs.observations import imitation_goal, proprioception
 from pdc.envs.terms import TermConfig, combine
 from pdc.humanoid import skeleton as sk
 from pdc.sim.base import Simulator
-
-STANDING_SPEED = 0.3  # m/s: the mean pose is over library frames slower than this (upright)
 
 
 def _default_rewards() -> dict:

@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
-from pdc.data.motionlib import MotionLibrary
+from pdc.data.motionlib import STANDING_SPEED, MotionLibrary
 from pdc.envs import kitchen_terms as kt
 from pdc.envs import tabletop_terms as tt
 from pdc.envs.kitchen_episodes import KitchenTracker
@@ -62,7 +62,7 @@ class KitchenConfig:
     transport_distance: float = 0.6   # m: the marker's end within this of the start (x, y)
     min_separation: float = 0.2       # m between placed objects
     object_yaw_noise: float = 0.5     # rad about facing the open floor
-    standing_speed: float = 0.3       # m/s: upright library frames slower than this start
+    standing_speed: float = STANDING_SPEED  # m/s: upright library frames slower than this start
     far_distance: float = 0.25        # m, object to marker (the far_from_marker counter)
     lift_height: float = 0.05         # m above its start: the object counts as picked up
     success_distance: float = 0.25    # m: Succ_traj keeps the object this close to the marker

@@ -34,7 +34,7 @@ from array_api_compat import array_namespace
 
 from pdc.config import from_dict
 from pdc.data import rotations as rot
-from pdc.data.motionlib import MotionLibrary
+from pdc.data.motionlib import STANDING_SPEED, MotionLibrary
 from pdc.envs import schedule as sch
 from pdc.envs import tabletop_terms as tt
 from pdc.envs.arrays import DeviceArrays, as_tensor, host
@@ -83,7 +83,7 @@ class TabletopConfig:
     object_half_width: float = 0.25   # m: and |y| below this
     object_yaw_noise: float = 0.5     # rad, about the orientation facing the humanoid
     spawn_yaw_noise: float = 0.3      # rad, about facing the table
-    standing_speed: float = 0.3       # m/s: upright library frames slower than this start
+    standing_speed: float = STANDING_SPEED  # m/s: upright library frames slower than this start
     far_distance: float = 0.25        # m, object to marker (the far_from_marker counter)
     lift_height: float = 0.05         # m above its start: the object counts as picked up
     success_distance: float = 0.25    # m to the marker: the object reached it

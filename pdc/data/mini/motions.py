@@ -243,15 +243,27 @@ def bend_over(rig: Rig, side: str, target_w: np.ndarray, bend: float, twist: flo
     arm = (np.linalg.norm(rig.offsets[BODY[f"{side}_Elbow"]])
            + np.linalg.norm(rig.offsets[BODY[f"{side}_Wrist"]]))
     for u in np.linspace(0.0, 1.0, 21):
-        local = standing_track(2, fingers)  # frame 0 standing, frame 1 bent: pinned feet
-        bent = np.array([0.0, 1.0])
-        lean_over(local, BEND_LEAN * u * bent, side=bend * bent, twist=twist * bent)
-        knee_dip(local, BEND_THIGH * u * bent, BEND_SHANK * u * bent)
-        flat_feet(local)
-        pos, _ = rig.fk(local, ground_and_pin(rig, local))
+        # frame 0 standing, frame 1 bent: the feet pinned as in the clip
+        local, pelvis = bent_track(rig, np.array([0.0, 1.0]), fingers, (BEND_LEAN * u, bend, twist),
+                                   (BEND_THIGH * u, BEND_SHANK * u))
+        pos, _ = rig.fk(local, pelvis)
         if np.linalg.norm(target_w - pos[1, BODY[f"{side}_Shoulder"]]) <= TABLE_REACH * arm:
             return float(u)
     return 1.0
+
+
+def bent_track(rig: Rig, w: np.ndarray, fingers: bool, trunk: tuple[float, float, float],
+               knees: tuple[float, float] = (0.0, 0.0)) -> tuple[np.ndarray, np.ndarray]:
+    """A standing track bent by ``w`` [T] (0-1) times ``trunk`` = (lean, side, twist) rad and
+    ``knees`` = (thigh, shank) rad (``knee_dip``), feet flat and pinned: (local [T, 52, 3, 3],
+    pelvis [T, 3])."""
+    lean, bend, twist = trunk
+    local = standing_track(len(w), fingers)
+    lean_over(local, lean * w, side=bend * w, twist=twist * w)
+    if any(knees):
+        knee_dip(local, knees[0] * w, knees[1] * w)
+    flat_feet(local)
+    return local, ground_and_pin(rig, local)
 
 
 def reach_to(rig: Rig, fps: float, scale: float, rng: np.random.Generator, side: str,
@@ -265,17 +277,10 @@ def reach_to(rig: Rig, fps: float, scale: float, rng: np.random.Generator, side:
     hold, come back. Keyframes at 12, 45, 62 and 95 % of the 5 s (x ``scale``)."""
     duration = 5.0 * scale
     t = frame_times(duration, fps)
-    num = len(t)
     times = [0.12 * duration, 0.45 * duration, 0.62 * duration, 0.95 * duration]
     w = keyframes(t, times, np.array([0.0, 1.0, 1.0, 0.0]))
     sign = arms.SIDE_SIGN[side]
-    lean, bend, twist = trunk
-    local = standing_track(num, fingers)
-    lean_over(local, lean * w, side=bend * w, twist=twist * w)
-    if any(knees):
-        knee_dip(local, knees[0] * w, knees[1] * w)
-    flat_feet(local)
-    pelvis = ground_and_pin(rig, local)
+    local, pelvis = bent_track(rig, w, fingers, trunk, knees)
     # targets: from the resting wrist to the reach target (relative to the shoulder) and back
     rest_pos, rest_rot = arms.wrist_pose(rig, local, pelvis, side)
     pos, _ = rig.fk(local, pelvis)
