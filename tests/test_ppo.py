@@ -229,7 +229,8 @@ def test_update_first_ratio_is_one_and_normaliser_absorbs_rollout():
     before = [p.detach().clone() for p in model.parameters()]
     losses = ppo.update()
     assert set(losses) == {"surrogate", "value", "approx_kl", "clip_fraction", "grad_norm",
-                           "grad_clipped", "lr"}
+                           "grad_clipped", "value_grad_norm", "lr"}
+    assert losses["value_grad_norm"] == losses["grad_norm"]  # global: one norm
     assert losses["approx_kl"] == pytest.approx(0.0, abs=1e-7)  # one step: ratio was 1
     assert losses["clip_fraction"] == 0.0
     assert any(not torch.equal(a, b) for a, b in zip(before, model.parameters()))
@@ -260,3 +261,40 @@ def test_adaptive_learning_rate_follows_kl():
     for _ in range(20):
         ppo._adapt_lr(1.0)
     assert ppo.lr == pytest.approx(1e-4)
+
+
+def _one_update(grad_clip: str, reward_scale: float):
+    """A PPO update on random data whose returns are ``reward_scale`` large (a critic far off
+    them); returns (losses, the actor's weight change)."""
+    cfg = from_dict(PPOConfig, {"horizon": 4, "epochs": 1, "minibatches": 1, "lr": 1e-3,
+                                "max_grad_norm": 1.0, "grad_clip": grad_clip})
+    model = MLPActorCritic.from_configs(3, 2, MLPConfig((8,), (8,)), cfg,
+                                        generator=torch.Generator().manual_seed(1))
+    ppo = PPO(model, cfg, num_envs=6, generator=torch.Generator().manual_seed(2))
+    g = torch.Generator().manual_seed(4)
+    for _ in range(4):
+        ppo.act(torch.randn(6, 3, generator=g))
+        ppo.process_step(reward_scale * torch.randn(6, generator=g),
+                         torch.zeros(6, dtype=torch.bool), torch.zeros(6, dtype=torch.bool))
+    ppo.compute_returns(torch.randn(6, 3, generator=g))
+    before = [p.detach().clone() for p in model.actor.parameters()]
+    losses = ppo.update()
+    change = sum(float((a - b).square().sum()) for a, b in zip(before, model.actor.parameters()))
+    return losses, change
+
+
+def test_separate_clipping_keeps_a_large_value_loss_off_the_policy_step():
+    """Under the global clip a critic far from large returns takes the whole norm (and the
+    policy's gradient is scaled down with it); ``grad_clip: separate`` measures and clips the
+    policy's gradient alone, which (advantages normalised) does not grow with the returns."""
+    small, _ = _one_update("global", 1.0)
+    big, _ = _one_update("global", 1000.0)
+    sep_small, _ = _one_update("separate", 1.0)
+    sep, d_sep = _one_update("separate", 1000.0)
+    assert big["grad_norm"] > 30 * small["grad_norm"]  # the critic dominates the global norm
+    assert big["value_grad_norm"] == big["grad_norm"]
+    assert sep["value_grad_norm"] > 30 * sep["grad_norm"]  # ... and is clipped on its own
+    assert sep["grad_norm"] == pytest.approx(sep_small["grad_norm"], rel=0.5)
+    assert sep["grad_norm"] < big["grad_norm"] / 30 and d_sep > 0
+    with pytest.raises(ValueError, match="grad_clip"):
+        _one_update("both", 1.0)

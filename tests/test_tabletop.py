@@ -90,6 +90,38 @@ def test_reset_puts_the_object_on_the_table_and_the_humanoid_in_the_spawn_region
     env.close()
 
 
+def test_hand_spawn_puts_the_commanded_shoulder_in_front_of_its_pre_grasp(inputs):
+    """``spawn_y: hand``: the used wrists' mean pre-grasp lies within ``spawn_hand_y`` (plus the
+    yaw noise's share) of the shoulder that reaches for it, in the heading frame; the region's
+    spawn leaves offsets of up to half a metre (hands reaching across the body)."""
+    from pdc.envs.observations import heading_inverse, to_heading
+    from pdc.humanoid import skeleton as sk
+    shoulders = [sk.BODY_NAMES.index(f"{s}_Shoulder") for s in "LR"]
+
+    def offsets(**cfg):
+        env = _env(inputs, n=24, seed=3, spawn_yaw_noise=0.0, **cfg)
+        env.reset()
+        st = env.sim.state()
+        _, _, pre, _ = env._hand_and_pregrasp(st)
+        used = env.hand_used()
+        q_inv = heading_inverse(st.body_quat[:, 0])
+        rel = to_heading(q_inv, pre[:, :, 0] - st.body_pos[:, shoulders])[..., 1]  # [N, 2]
+        n = used.sum(1)
+        shoulder_mid = np.where(n == 2, (rel * used).sum(1) / 2, (rel * used).sum(1))
+        root = st.body_pos[:, 0, :2] - env.scene.spawn_min  # x: still the region's
+        env.close()
+        return shoulder_mid, used, root
+
+    off, used, root = offsets(spawn_y="hand", spawn_hand_y=0.05)
+    one = used.sum(1) == 1
+    assert one.any() and (np.abs(off[one]) < 0.05 + 0.02).all(), off[one]
+    assert (root[:, 0] >= -1e-9).all()
+    off_r, used_r, _ = offsets()
+    assert np.abs(off_r[used_r.sum(1) == 1]).max() > 0.15
+    with pytest.raises(ValueError, match="spawn_y"):
+        _env(inputs, spawn_y="object")
+
+
 def test_same_seed_same_rollout(inputs):
     out = []
     for _ in range(2):

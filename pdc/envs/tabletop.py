@@ -1,8 +1,9 @@
 """The tabletop task: reach an object on a table with the commanded hand(s), pick it up, carry it
 to a 3D goal marker, put it down (docs/tabletop.md).
 
-Each episode: the humanoid stands at a random point of the scene's spawn region in a standing
-pose from the motion library, facing the table (yaw noise), one object of the split rests on the
+Each episode: the humanoid stands at a random point of the scene's spawn region (``spawn_y:
+hand``: at a y that puts the commanded hand's shoulder in front of its pre-grasp) in a
+standing pose from the motion library, facing the table (yaw noise), one object of the split rests on the
 table at its GRAB resting orientation (turned about z so its pre-grasp faces the humanoid) with
 one of its pre-grasps; the schedule gives ``contact_start`` (pick up by then) and
 ``contact_end`` (let go from then); the goal marker is sampled above the table near the object
@@ -83,6 +84,10 @@ class TabletopConfig:
     object_half_width: float = 0.25   # m: and |y| below this
     object_yaw_noise: float = 0.5     # rad, about the orientation facing the humanoid
     spawn_yaw_noise: float = 0.3      # rad, about facing the table
+    spawn_y: str = "region"           # region: y anywhere in the scene's spawn region; hand:
+    spawn_hand_y: float = 0.1         # the used wrists' pre-grasp (mean) lies in front of
+    spawn_shoulder_y: float = 0.17    # their shoulder (this m to its side of the pelvis; both
+                                      # hands: the centre), plus U(-spawn_hand_y, +) m
     standing_speed: float = STANDING_SPEED  # m/s: upright library frames slower than this start
     far_distance: float = 0.25        # m, object to marker (the far_from_marker counter)
     lift_height: float = 0.05         # m above its start: the object counts as picked up
@@ -115,6 +120,8 @@ class TabletopEnv(StartPoses, DeviceArrays):
         if cfg.action_space not in ("latent", "joints"):
             raise ValueError(f"action_space must be 'latent' or 'joints', not "
                              f"{cfg.action_space!r}")
+        if getattr(cfg, "spawn_y", "region") not in ("region", "hand"):
+            raise ValueError(f"spawn_y must be 'region' or 'hand', not {cfg.spawn_y!r}")
         if cfg.action_space == "latent" and latent is None:
             raise ValueError("action_space 'latent' needs the PULSE-X model (LatentActions)")
         self.cfg, self.scene, self.sim, self.rng, self.latent = cfg, scene, sim, rng, latent
@@ -187,6 +194,9 @@ class TabletopEnv(StartPoses, DeviceArrays):
                        cfg.object_half_width)
         quat = self._facing_quat(seq, rng.uniform(-cfg.object_yaw_noise, cfg.object_yaw_noise,
                                                   size=k))
+        if cfg.spawn_y == "hand":  # the commanded hand's shoulder in front of its pre-grasp
+            spawn[:, 1] = self._hand_spawn_y(seq, xy, quat, rng)
+            qpos, qvel = self._humanoid_start(f, spawn, yaw)
         for i in range(k):
             o = obj[i]
             z = sc.table_top_z + sc.assets[o].rest_height(quat[i]) + 2e-3

@@ -53,6 +53,20 @@ class StartPoses:
         yaw = direction - np.arctan2(off[:, 1], off[:, 0]) + noise
         return rot.quat_normalize(rot.quat_mul(yaw_quat(yaw), q))
 
+    def _hand_spawn_y(self, seq: np.ndarray, xy: np.ndarray, quat: np.ndarray,
+                      rng: np.random.Generator) -> np.ndarray:
+        """[K] spawn y (``spawn_y: hand``) for objects at ``xy`` [K, 2] turned ``quat`` [K, 4]
+        with pre-grasps ``seq`` [K]: the used wrists' mean pre-grasp y, less the shoulder's side
+        offset (``cfg.spawn_shoulder_y``: + for the left hand, - for the right, 0 for both),
+        plus U(-``cfg.spawn_hand_y``, +``cfg.spawn_hand_y``)."""
+        g, cfg = self.scene.grasps, self.cfg
+        wrist = rot.quat_rotate(quat[:, None], g.hand_pos_o[seq, :, 0])[..., 1]  # [K, 2] (L, R)
+        used = g.hand_used[seq].astype(np.float64)
+        n = np.maximum(used.sum(1), 1)
+        target = xy[:, 1] + (wrist * used).sum(1) / n
+        shoulder = cfg.spawn_shoulder_y * (used[:, 0] - used[:, 1]) / n  # both: 0
+        return target - shoulder + rng.uniform(-cfg.spawn_hand_y, cfg.spawn_hand_y, len(seq))
+
 
 def object_xy(rng: np.random.Generator, k: int, region_min: np.ndarray, region_max: np.ndarray,
               depth: float, half_width: float) -> np.ndarray:

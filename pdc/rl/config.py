@@ -24,6 +24,10 @@ class PPOConfig:
     value_coef: float = 1.0         # weight of the value loss
     max_grad_norm: float = 50.0     # global gradient-norm clip (<= 0 disables); PHC's 50: a
                                     # guard against spikes, not a clip of every step
+    grad_clip: str = "global"       # global: one norm over every weight; separate: the critic's
+                                    # weights and the rest each clipped to max_grad_norm (a
+                                    # value loss that grows with the returns then no longer
+                                    # scales the policy's step down; docs/rl.md)
     action_sigma: float = 0.05      # fixed Gaussian action std (paper PHC-X: 0.05)
     noise_correlation: float = 0.0  # 0: white exploration noise (PPO's); beta in (0, 1): each
                                     # env's noise is AR(1), eps_t = beta eps_t-1 +

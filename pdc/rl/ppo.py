@@ -99,6 +99,23 @@ def value_loss(values: torch.Tensor, old_values: torch.Tensor, returns: torch.Te
     return loss.mean()
 
 
+def clip_groups(model, mode: str) -> list[list[torch.nn.Parameter]]:
+    """The weight groups whose gradient norms are clipped one by one (``ppo.grad_clip``):
+    ``global`` [every weight]; ``separate`` [all but the critic's, the critic's] (the model
+    needs a ``critic`` module)."""
+    params = [p for p in model.parameters() if p.requires_grad]
+    if mode == "global":
+        return [params]
+    if mode != "separate":
+        raise ValueError(f"ppo.grad_clip must be 'global' or 'separate', not {mode!r}")
+    critic = getattr(model, "critic", None)
+    if not isinstance(critic, torch.nn.Module):
+        raise ValueError(f"ppo.grad_clip 'separate' needs a model with a critic module; "
+                         f"{type(model).__name__} has none")
+    ids = {id(p) for p in critic.parameters()}
+    return [[p for p in params if id(p) not in ids], [p for p in params if id(p) in ids]]
+
+
 class PPO:
     sequence_update = False  # True in RecurrentPPO: the update runs over [T, B] sequences
 
@@ -114,6 +131,7 @@ class PPO:
         if not 0.0 <= cfg.noise_correlation < 1.0:
             raise ValueError(f"ppo.noise_correlation must be in [0, 1), got "
                              f"{cfg.noise_correlation}")
+        self._clip_groups = clip_groups(model, cfg.grad_clip)
         self._noise: torch.Tensor | None = None  # each env's last exploration noise (AR(1))
 
     # -- the four verbs ------------------------------------------------------------------------
@@ -195,7 +213,7 @@ class PPO:
         if "advantages" not in st:
             raise RuntimeError("update() before compute_returns()")
         sums = {"surrogate": 0.0, "value": 0.0, "approx_kl": 0.0, "clip_fraction": 0.0,
-                "grad_norm": 0.0, "grad_clipped": 0.0}
+                "grad_norm": 0.0, "grad_clipped": 0.0, "value_grad_norm": 0.0}
         n = 0
         max_norm = cfg.max_grad_norm if cfg.max_grad_norm > 0 else float("inf")
         for _ in range(cfg.epochs):
@@ -209,7 +227,8 @@ class PPO:
                 self.optimizer.zero_grad(set_to_none=True)
                 loss.backward()
                 distributed.all_reduce_grads(self.model.parameters())
-                grad_norm = torch.nn.utils.clip_grad_norm_(self.model.parameters(), max_norm)
+                norms = [torch.nn.utils.clip_grad_norm_(g, max_norm) for g in self._clip_groups]
+                grad_norm = norms[0]  # global: every weight; separate: all but the critic's
                 self.optimizer.step()
                 with torch.no_grad():
                     log_ratio = log_probs - mb["log_probs"]
@@ -221,6 +240,7 @@ class PPO:
                 sums["value"] += float(v_loss.detach())
                 sums["grad_norm"] += float(grad_norm)
                 sums["grad_clipped"] += float(grad_norm > max_norm)
+                sums["value_grad_norm"] += float(norms[-1])  # the critic's (global: all)
                 n += 1
             if cfg.desired_kl > 0 and n > n_before:  # the epoch's mean KL over every rank:
                 epoch_kl = (sums["approx_kl"] - kl_before) / (n - n_before)  # one lr on all

@@ -11,7 +11,9 @@ Logs per logged iteration (TensorBoard tag / CSV column):
   episode/return, /length      means over the episodes that ended this iteration
   episode/terminated_frac      share of those ended by termination (rest: truncation)
   loss/<name>                  PPO.update() means: surrogate, value, approx_kl, clip_fraction,
-                               grad_norm, grad_clipped (share of clipped steps), lr
+                               grad_norm (the policy's under grad_clip separate),
+                               value_grad_norm (the critic's; global: = grad_norm),
+                               grad_clipped (share of steps whose grad_norm was clipped), lr
   health/<sign>                1 while the lr sits at an adaptive bound / the clip fraction is
                                above 0.5 (``pdc.rl.health``); a warning after warn_after in a row
   metrics/<name>               per-step mean of info["metrics"]
