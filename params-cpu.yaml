@@ -14,20 +14,16 @@ distill_prior:              # from models/phc_x_cpu (the imitator's long run)
 train_oracle:               # through models/pulse_x_cpu (the prior's long run), in its
   num_envs: 64              # residual basis as the mini run (params.yaml: env.latent_basis);
                             # 64 envs: 1.7x the samples/s of 16 on 2 cores, KL 0.01 at lr 1.5e-4
-  env:
-    spawn_y: hand           # the commanded hand's shoulder in front of its pre-grasp (39 % of
-                            # the region's starts asked a hand to reach across the body)
-    rewards:                # approach pays progress down to 5 cm (the mini run's 0.2 m left a
-      approach: {weight: 5.0, params: {radius: 0.05}}  # dead zone where pregrasp pays ~0.01)
-      pregrasp: {params: {radius: 0.5, k_pos: 20.0}}  # pays from 0.5 m, 0.82 at 0.1 m (k 100:
-                                                       # nothing beyond 0.2, 0.37 at 0.1)
+  env:                      # (spawn_y: hand, the pregrasp term from 0.5 m and grad_clip:
+    rewards:                # separate are the mini run's, params.yaml) approach pays progress
+      approach: {weight: 5.0, params: {radius: 0.05}}  # down to 5 cm (the mini run's 0.2 m
+                                                       # left a dead zone where pregrasp paid
+                                                       # ~0.01 at k_pos 100)
   ppo:
     lr: 0.0003              # adapted per epoch toward KL 0.03, within [5e-5, 3e-4] (the 16-env
     desired_kl: 0.03        # run at a constant 1.5e-4 reached KL 0.06-0.15 after 1,000
     lr_min: 0.00005         # iterations)
     lr_max: 0.0003
-    grad_clip: separate     # the critic's norm (50-75, its loss growing with the returns) no
-                            # longer sets the global clip: the policy's is 2
   runner:
     iterations: 600         # 1.23M samples (15x the mini run): ~30 min alone on 2 cores (the
     save_every: 100         # ninth session's 1,500 plateaued after 150)

@@ -208,10 +208,14 @@ train_oracle:
     carry_s: 2.0
     release_s: 1.0
     goal_period_s: 2.0
+    spawn_y: hand             # the commanded hand's shoulder in front of its pre-grasp (the
+                              # region's spawn asked 39 % of the hands to reach across the body;
+                              # docs/tabletop.md)
     rewards:
       approach: {weight: 5.0, params: {radius: 0.2}}
-      pregrasp: {weight: 1.0, params: {radius: 0.2, w_pos: 0.5, w_rot: 0.3, k_pos: 100.0,
-                                       k_rot: 100.0}}
+      pregrasp: {weight: 1.0, params: {radius: 0.5, w_pos: 0.5, w_rot: 0.3, k_pos: 20.0,
+                                       k_rot: 100.0}}  # pays from 0.5 m, 0.82 at 0.1 m (k 100:
+                                                       # nothing beyond 0.2, 0.37 at 0.1)
       object: {weight: 1.0, params: {k: 5.0}}
       release: {weight: 1.0, params: {}}
       look_at: {weight: 0.1, params: {}}
@@ -220,6 +224,8 @@ train_oracle:
     critic_hidden: [256, 256]
     activation: silu
   ppo:
+    grad_clip: separate       # the critic's norm (its loss grows with the returns) and the
+                              # policy's clipped apart (docs/rl.md)
     horizon: 32
     gamma: 0.99
     lam: 0.95

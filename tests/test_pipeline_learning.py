@@ -4,10 +4,11 @@ again after its ``make run``, on the results it has just produced.
 
 Issue 7's remaining check: the state oracle approaches the pre-grasp better than its untrained
 policy. Its margins hold across seeds: acting in the prior's residual basis on the 32 mini clips
-(upright starts), 40 iterations at 64 envs (the mini params) gave 0.75, 0.83 and 0.82 of the
-untrained mean distance for seeds 0, 1 and 2, and 0.84, 0.86 and 0.90 of its median
-(docs/prior.md, "Issue 18, tenth session"), so the check asks for 0.9 and 0.95. (80 iterations
-at 16 envs gave 0.90 and 0.91 at seed 0: the check failed by 0.001.)
+(upright starts, the commanded hand's shoulder in front of its pre-grasp, the pregrasp term
+paying from 0.5 m), 40 iterations at 64 envs (the mini params) gave 0.785, 0.594 and 0.671 of
+the untrained mean distance for seeds 0, 1 and 2, and 0.774, 0.549 and 0.644 of its median
+(docs/prior.md, "Issue 18, eleventh session"), so the check asks for 0.85 of both. (The tenth
+session's params, spawned anywhere in the region: 0.75, 0.83, 0.82 and 0.84, 0.86, 0.90.)
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 # trained / untrained pre-grasp distance at contact start, at most: mean, median
-ORACLE_MARGIN = {"d_pre": 0.9, "d_med": 0.95}
+ORACLE_MARGIN = {"d_pre": 0.85, "d_med": 0.85}
 
 
 def _row(name: str) -> dict:
