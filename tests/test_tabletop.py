@@ -17,6 +17,7 @@ from pdc.config import from_dict
 from pdc.envs.latent import IMITATION_GOAL_DIM, PROPRIO_DIM
 from pdc.envs.tabletop import HEAD, TabletopConfig
 from pdc.envs import residual_basis
+from pdc.envs import tabletop_terms as tt
 from pdc.models.pulse import Pulse, PulseConfig, save_pulse
 from pdc.scenes.config import SynthKitchensConfig
 from pdc.scenes.config import TabletopConfig as TableScene
@@ -120,6 +121,33 @@ def test_hand_spawn_puts_the_commanded_shoulder_in_front_of_its_pre_grasp(inputs
     assert np.abs(off_r[used_r.sum(1) == 1]).max() > 0.15
     with pytest.raises(ValueError, match="spawn_y"):
         _env(inputs, spawn_y="object")
+
+
+def test_picked_needs_the_commanded_hands_and_a_lift_while_carrying(inputs):
+    """The context's ``picked`` (the release term pays only after it): the used hands holding
+    the object during the carry phase with it ``lift_height`` above its start; a touch alone,
+    a lift outside the carry phase, or a reset leave it False."""
+    env = _env(inputs, n=3)
+    env.reset()
+    state = env.sim.state()
+    env._touch = lambda st, ids=None: np.ones((3, 2), bool)  # every hand on the object
+    assert not env._context(state)["picked"].any()  # held, on the table: not picked
+    qpos = state.qpos.copy()
+    for i in range(3):
+        a = env.scene.obj_qpos[env.obj[i]]
+        qpos[i, a + 2] += 0.1  # 10 cm up
+    env.sim.reset(np.arange(3), qpos, state.qvel)
+    lifted = env.sim.state()
+    assert not env._context(lifted)["picked"].any()  # before contact start: not yet
+    env.t[:] = [env.contact_start, env.contact_start + 1, 0]  # two envs carrying
+    ctx = env._context(lifted)
+    assert ctx["picked"].tolist() == [True, True, False]
+    env.t[:] = env.contact_end + 1  # it stays picked for the rest of the episode
+    assert env._context(state)["picked"][:2].all()
+    assert tt.release({**ctx, "after": np.ones(3, bool)}).tolist() == [0.0, 0.0, 0.0]  # held
+    env.reset()
+    assert not env.lifted.any()
+    env.close()
 
 
 def test_same_seed_same_rollout(inputs):

@@ -25,7 +25,8 @@ def _ctx(n=2, **over):
            "obj_pos": np.zeros((n, 3)), "target_pos": np.zeros((n, 3)),
            "touch": np.zeros((n, 2), bool), "eye": np.zeros((n, 3)),
            "gaze": np.tile([1.0, 0, 0], (n, 1)), "head_z": np.full(n, 1.5),
-           "touched": np.zeros(n, bool), "since_start": np.full(n, -10),
+           "touched": np.zeros(n, bool), "picked": np.ones(n, bool),
+           "since_start": np.full(n, -10),
            "since_end": np.full(n, -70), "far_steps": np.zeros(n, np.int64)}
     ctx.update(over)
     return ctx
@@ -108,6 +109,9 @@ def test_release_and_look_at():
     ctx = _ctx(2, after=np.ones(2, bool), before=np.zeros(2, bool),
                touch=np.array([[False, False], [True, False]]))
     assert tt.release(ctx) == pytest.approx([1.0, 0.0])
+    # only after a pick-up: an object touched and never lifted pays nothing for letting go
+    ctx["picked"] = np.array([False, False])
+    assert tt.release(ctx) == pytest.approx([0.0, 0.0])
     # look-at: gaze +x; target straight ahead -> 1; at 90 degrees -> 0; behind -> 1 - sqrt(2)
     ctx = _ctx(3, obj_pos=np.array([[2.0, 0, 0], [0, 3.0, 0], [-1.0, 0, 0]]))
     assert tt.look_at(ctx) == pytest.approx([1.0, 0.0, 1 - np.sqrt(2)])

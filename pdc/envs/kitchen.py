@@ -176,7 +176,7 @@ class KitchenEnv(TabletopEnv):
         self.t[ids] = 0
         self.goal[ids] = self.goal_start[ids]
         self.far_steps[ids] = 0
-        self.touched[ids] = False
+        self.touched[ids] = self.lifted[ids] = False
         self.hand_dist_prev[ids] = tt.hand_distance(*self._hand_and_pregrasp(state, ids)[::2])
         self.hand_dist_best[ids] = self.hand_dist_prev[ids]
         self.tracker.start(ids, pos[:, 2], self.is_drawer[ids])
@@ -289,6 +289,8 @@ class KitchenEnv(TabletopEnv):
     # -- step ----------------------------------------------------------------------------------
     def _context(self, state) -> dict:
         ctx = super()._context(state)
+        # a drawer is never lifted: for the release term it counts as taken once held
+        ctx["picked"] = np.where(self.is_drawer, ctx["touched"], ctx["picked"])
         self.far_steps[self.is_drawer] = 0
         ctx["far_steps"] = self.far_steps.copy()
         ctx["is_drawer"] = self.is_drawer.copy()

@@ -167,6 +167,7 @@ class TabletopEnv(StartPoses, DeviceArrays):
         self.hand_dist_prev = np.zeros((n, 2))
         self.far_steps = np.zeros(n, np.int64)
         self.touched = np.zeros(n, bool)
+        self.lifted = np.zeros(n, bool)  # picked up (the release term pays only then)
         self.targets = self._to_task(np.zeros((n, sim.nu)))
         self.tracker = EpisodeTracker(n)
         self.auto_reset = True
@@ -209,7 +210,7 @@ class TabletopEnv(StartPoses, DeviceArrays):
                                    + np.arange(3)]
         self._new_goal(ids)
         self.far_steps[ids] = 0
-        self.touched[ids] = False
+        self.touched[ids] = self.lifted[ids] = False
         state = self._state().rows(ids)
         self.hand_dist_prev[ids] = host(tt.hand_distance(
             *self._hand_and_pregrasp(state, ids)[::2]))
@@ -418,6 +419,8 @@ class TabletopEnv(StartPoses, DeviceArrays):
         used = self.hand_used()
         held = tt.correct_touch(host(touch), used)
         self.touched |= held
+        rise = host(obj_pos)[:, 2] - self.obj_start[:, 2]
+        self.lifted |= carry & held & (rise > self.cfg.lift_height)
         far = carry & (np.linalg.norm(host(obj_pos) - self.goal, axis=-1)
                        > self.cfg.far_distance)
         self.far_steps = np.where(far, self.far_steps + 1, 0)
@@ -429,12 +432,14 @@ class TabletopEnv(StartPoses, DeviceArrays):
                 "hand_dist_prev": T(self.hand_dist_prev), "obj_pos": obj_pos,
                 "target_pos": T(self.goal.copy()), "touch": touch, "eye": eye, "gaze": gaze,
                 "head_z": state.body_pos[:, HEAD, 2], "touched": T(self.touched.copy()),
+                "picked": T(self.lifted.copy()),
                 "since_start": T(self.t - self.contact_start),
                 "since_end": T(self.t - self.contact_end), "far_steps": T(self.far_steps.copy())}
 
     # -- checkpoints ----------------------------------------------------------------------------
     _STATE_KEYS = ("t", "seq", "obj", "goal", "obj_start", "hand_dist_prev", "far_steps",
-                   "touched", "targets")
+                   "touched", "lifted", "targets")
+    _ADDED_KEYS = {"lifted"}  # absent from older checkpoints: left False there
 
     def state_dict(self) -> dict:
         state = self.sim.state()
@@ -446,7 +451,9 @@ class TabletopEnv(StartPoses, DeviceArrays):
     def load_state_dict(self, d: dict) -> None:
         a = d["arrays"]
         for key in self._STATE_KEYS:
-            if key == "targets":
+            if key not in a and key in self._ADDED_KEYS:
+                getattr(self, key)[...] = False
+            elif key == "targets":
                 self.targets[...] = self._to_task(np.asarray(a[key], dtype=np.float64))
             else:
                 getattr(self, key)[...] = np.asarray(a[key])

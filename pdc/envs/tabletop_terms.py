@@ -13,6 +13,8 @@ Context keys (N envs, hand axis [2] = L, R, J = 16 joints per hand: wrist + 15 f
   eye, gaze              [N, 3]  head camera position and unit viewing direction (world)
   head_z                 [N]     head height (m)
   touched                [N] bool  the used hands have all held the object at some step
+  picked                 [N] bool  ... and lifted it ``lift_height`` above its start while
+                                   carrying (the kitchen: drawers count as picked once touched)
   since_start            [N] int  steps since contact start (negative before it)
   since_end              [N] int  steps since contact end (negative before it)
   far_steps              [N] int  consecutive carrying steps with the object far from the marker
@@ -94,10 +96,14 @@ def object_(ctx: dict, k: float = 5.0):
 
 
 def release(ctx: dict):
-    """``1 - [any hand in contact]`` after contact end."""
+    """``1 - [any hand in contact]`` after contact end, in episodes whose object was picked
+    up (``picked``). Paid for any touch, it was a loophole: touch the object once with the
+    commanded hands, anyhow, and the episode ran on to collect 1 per step for letting go (on
+    the smallest tabletop task it became the largest term, 0.18 per step, with nothing lifted;
+    docs/prior.md, "Issue 18, eleventh session")."""
     xp = array_namespace(ctx["touch"])
     touching = _as_float(xp.any(ctx["touch"], axis=1), ctx["obj_pos"])
-    return _where(ctx["after"], 1.0 - touching, 0.0)
+    return _where(ctx["after"] & ctx["picked"], 1.0 - touching, 0.0)
 
 
 def look_at(ctx: dict):
