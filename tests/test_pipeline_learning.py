@@ -5,10 +5,11 @@ again after its ``make run``, on the results it has just produced.
 Issue 7's remaining check: the state oracle approaches the pre-grasp better than its untrained
 policy. Its margins hold across seeds: acting in the prior's residual basis on the 32 mini clips
 (upright starts, the commanded hand's shoulder in front of its pre-grasp, the pregrasp term
-paying from 0.5 m), 40 iterations at 64 envs (the mini params) gave 0.785, 0.594 and 0.671 of
-the untrained mean distance for seeds 0, 1 and 2, and 0.774, 0.549 and 0.644 of its median
-(docs/prior.md, "Issue 18, eleventh session"), so the check asks for 0.85 of both. (The tenth
-session's params, spawned anywhere in the region: 0.75, 0.83, 0.82 and 0.84, 0.86, 0.90.)
+paying from 0.5 m, release only after a pick-up), 40 iterations at 64 envs (the mini params)
+gave 0.798, 0.753 and 0.733 of the untrained mean distance for seeds 0, 1 and 2, and 0.800,
+0.668 and 0.732 of its median (docs/prior.md, "Issue 18, eleventh session"), so the check asks
+for 0.85 of both. (The tenth session's params, spawned anywhere in the region: 0.75, 0.83, 0.82
+and 0.84, 0.86, 0.90.)
 """
 
 from __future__ import annotations
