@@ -279,7 +279,8 @@ def _one_update(grad_clip: str, reward_scale: float):
     ppo.compute_returns(torch.randn(6, 3, generator=g))
     before = [p.detach().clone() for p in model.actor.parameters()]
     losses = ppo.update()
-    change = sum(float((a - b).square().sum()) for a, b in zip(before, model.actor.parameters()))
+    change = sum(float((a - b.detach()).square().sum())
+                 for a, b in zip(before, model.actor.parameters()))
     return losses, change
 
 
