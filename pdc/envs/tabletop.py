@@ -106,6 +106,8 @@ class TabletopEnv(StartPoses, DeviceArrays):
 
     def __init__(self, cfg: TabletopConfig, scene: TabletopScene, library: MotionLibrary,
                  sim: Simulator, rng: np.random.Generator, latent: LatentActions | None = None):
+        if cfg.spawn_y not in ("region", "hand"):
+            raise ValueError(f"spawn_y must be 'region' or 'hand', not {cfg.spawn_y!r}")
         self._init_task(cfg, scene, library, sim, rng, latent)
         self.goal_period = max(1, cfg.steps(cfg.goal_period_s, sim.dt))
         self._init_state()
@@ -120,8 +122,6 @@ class TabletopEnv(StartPoses, DeviceArrays):
         if cfg.action_space not in ("latent", "joints"):
             raise ValueError(f"action_space must be 'latent' or 'joints', not "
                              f"{cfg.action_space!r}")
-        if getattr(cfg, "spawn_y", "region") not in ("region", "hand"):
-            raise ValueError(f"spawn_y must be 'region' or 'hand', not {cfg.spawn_y!r}")
         if cfg.action_space == "latent" and latent is None:
             raise ValueError("action_space 'latent' needs the PULSE-X model (LatentActions)")
         self.cfg, self.scene, self.sim, self.rng, self.latent = cfg, scene, sim, rng, latent
@@ -189,7 +189,6 @@ class TabletopEnv(StartPoses, DeviceArrays):
         f = rng.integers(len(s["root_pos"]), size=k)
         spawn = rng.uniform(sc.spawn_min, sc.spawn_max, size=(k, 2))
         yaw = sc.spawn_yaw + rng.uniform(-cfg.spawn_yaw_noise, cfg.spawn_yaw_noise, size=k)
-        qpos, qvel = self._humanoid_start(f, spawn, yaw)
         # the object on the table, its pre-grasp turned toward the humanoid
         xy = object_xy(rng, k, sc.placement_min, sc.placement_max, cfg.object_depth,
                        cfg.object_half_width)
@@ -197,7 +196,7 @@ class TabletopEnv(StartPoses, DeviceArrays):
                                                   size=k))
         if cfg.spawn_y == "hand":  # the commanded hand's shoulder in front of its pre-grasp
             spawn[:, 1] = self._hand_spawn_y(seq, xy, quat, rng)
-            qpos, qvel = self._humanoid_start(f, spawn, yaw)
+        qpos, qvel = self._humanoid_start(f, spawn, yaw)
         for i in range(k):
             o = obj[i]
             z = sc.table_top_z + sc.assets[o].rest_height(quat[i]) + 2e-3
@@ -419,8 +418,8 @@ class TabletopEnv(StartPoses, DeviceArrays):
         used = self.hand_used()
         held = tt.correct_touch(host(touch), used)
         self.touched |= held
-        rise = host(obj_pos)[:, 2] - self.obj_start[:, 2]
-        self.lifted |= carry & held & (rise > self.cfg.lift_height)
+        self.lifted |= tt.picked_up(carry, held, host(obj_pos)[:, 2] - self.obj_start[:, 2],
+                                    self.cfg.lift_height)
         far = carry & (np.linalg.norm(host(obj_pos) - self.goal, axis=-1)
                        > self.cfg.far_distance)
         self.far_steps = np.where(far, self.far_steps + 1, 0)

@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from pdc.envs.tabletop_terms import correct_touch, mean_used
+from pdc.envs.tabletop_terms import correct_touch, mean_used, picked_up
 
 HAND_GROUPS = ("left", "right", "both")
 
@@ -64,9 +64,8 @@ class EpisodeTracker(TrackerState):
     def update(self, ctx: dict, t: np.ndarray, contact_start: int, lift_height: float,
                success_distance: float) -> None:
         carry, used = ctx["carry"], ctx["hand_used"]
-        held = correct_touch(ctx["touch"], used)
-        lifted = ctx["obj_pos"][:, 2] - self.start_z > lift_height
-        self.picked |= carry & held & lifted
+        self.picked |= picked_up(carry, correct_touch(ctx["touch"], used),
+                                 ctx["obj_pos"][:, 2] - self.start_z, lift_height)
         dist = np.linalg.norm(ctx["obj_pos"] - ctx["target_pos"], axis=-1)
         track = carry & self.picked
         self.epos_sum += np.where(track, dist, 0.0)

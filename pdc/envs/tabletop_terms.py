@@ -87,6 +87,13 @@ def correct_touch(touch, hand_used):
     return xp.all(touch | ~hand_used, axis=1) & xp.any(hand_used, axis=1)
 
 
+def picked_up(carry, held, rise, lift_height: float):
+    """[N] bool, this step: carrying, every used hand on the object (``correct_touch``) and the
+    object ``rise`` m above its start, more than ``lift_height`` (the episode results' pick-up
+    and the context's ``picked``, which the release term reads)."""
+    return carry & held & (rise > lift_height)
+
+
 def object_(ctx: dict, k: float = 5.0):
     """``exp(-k |target - object|) x [the correct hand(s) in contact]`` while carrying."""
     xp = array_namespace(ctx["obj_pos"])
