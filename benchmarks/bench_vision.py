@@ -9,8 +9,10 @@ run touches all three alike. Needs the mini pipeline's artifacts (``make run``).
 
 The last line is JSON: per scene and env count ``physics_steps_per_s``,
 ``render_steps_per_s``, ``full_steps_per_s`` (env steps of all envs per second = samples/s),
-and the ratios ``full_vs_physics`` and ``full_vs_render``; ``load`` is the 1-minute load
-average before and after.
+``render_scene_grid_steps_per_s`` (rendering alone with the floor drawn as the scene's own 0.1 m
+grid, not the view's ``RENDER_PLANE_GRID``: the lever's baseline), and the ratios
+``full_vs_physics``, ``full_vs_render`` and ``plane_grid_speedup`` (rendering alone over its
+scene-grid baseline); ``load`` is the 1-minute load average before and after.
 """
 
 from __future__ import annotations
@@ -26,6 +28,9 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import torch  # noqa: E402
 
 from pdc.envs.tabletop import TabletopConfig  # noqa: E402
+from pdc.envs.tabletop_view import RENDER_QUALITY  # noqa: E402
+from pdc.vision.factory import make_render_pool  # noqa: E402
+from pdc.vision.view import MODALITIES  # noqa: E402
 from pdc.train.oracle import TabletopPaths, make_tabletop_env  # noqa: E402
 
 
@@ -60,9 +65,23 @@ def measure(scene: str, num_envs: int, steps: int, rounds: int, modality: str,
         env.step(zero)
         env.render_view(modality, size)
 
-    fns = {"physics": physics, "render": render, "full": full}
+    render()  # the env's own pool; then the same pool but for the floor's grid: the scene's
+    ours = env._pool
+    fine = make_render_pool(env.render_backend, env.scene.model, MODALITIES[modality], size,
+                            size, device=env.render_device or None, depth=modality == "rgbd",
+                            segmentation=True, quality=RENDER_QUALITY)
+
+    def render_scene_grid():
+        env._pool = fine
+        try:
+            env.render_view(modality, size)
+        finally:
+            env._pool = ours
+
+    fns = {"physics": physics, "render": render, "full": full,
+           "render_scene_grid": render_scene_grid}
     spent = dict.fromkeys(fns, 0.0)
-    for fn in fns.values():  # warm-up (pool creation)
+    for fn in fns.values():  # warm-up
         fn()
     per_round = max(1, steps // rounds)
     for _ in range(rounds):
@@ -74,6 +93,8 @@ def measure(scene: str, num_envs: int, steps: int, rounds: int, modality: str,
     out = {f"{k}_steps_per_s": rounds * per_round * num_envs / v for k, v in spent.items()}
     out["full_vs_physics"] = out["full_steps_per_s"] / out["physics_steps_per_s"]
     out["full_vs_render"] = out["full_steps_per_s"] / out["render_steps_per_s"]
+    out["plane_grid_speedup"] = out["render_steps_per_s"] / out["render_scene_grid_steps_per_s"]
+    fine.close()
     env.close()
     env.sim.close()
     return out

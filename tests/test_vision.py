@@ -324,6 +324,40 @@ def test_low_poly_quality_is_restored_and_close():
     assert np.abs(a - b).mean() < 0.5 and (np.abs(a - b) > 8).mean() < 0.01
 
 
+def test_coarse_plane_grid_is_restored_reaches_the_context_and_is_close():
+    """``plane_grid``: the render context draws the floor as that grid (the same bytes as a
+    pool made on a model whose plane has that spacing), the caller's model keeps its own, and
+    at 0.5 m (the envs' view) the humanoid's stereo images stay within the low-poly bounds."""
+    from pdc.envs.tabletop_view import RENDER_PLANE_GRID
+    from pdc.humanoid.builder import HumanoidConfig, build_model
+    from pdc.vision.render import RenderPool
+    from pdc.vision.view import MODALITIES
+    model = build_model(HumanoidConfig())
+    floor = model.geom("floor").id
+    before = model.geom_size[floor].copy()
+    q = np.tile(model.qpos0, (2, 1))
+    q[1, 2] -= 0.3
+    cams = MODALITIES["stereo"]
+    try:
+        ref = RenderPool(model, cams, 80, 80)
+    except (ImportError, RuntimeError, AttributeError, OSError) as e:
+        pytest.skip(f"no OpenGL backend: {e}")
+    with ref, RenderPool(model, cams, 80, 80, plane_grid=RENDER_PLANE_GRID) as coarse, \
+            RenderPool(model, cams, 80, 80, plane_grid=20.0) as one_quad:
+        a = ref.render(q)["rgb"].astype(int)
+        b = coarse.render(q)["rgb"].astype(int)
+        c = one_quad.render(q)["rgb"].astype(int)
+    np.testing.assert_array_equal(model.geom_size[floor], before)  # restored
+    other = build_model(HumanoidConfig())
+    other.geom_size[other.geom("floor").id, 2] = RENDER_PLANE_GRID
+    with RenderPool(other, cams, 80, 80) as same:
+        np.testing.assert_array_equal(same.render(q)["rgb"], b)
+    assert np.abs(a - b).mean() < 0.5 and (np.abs(a - b) > 8).mean() < 0.01
+    assert np.abs(a - c).mean() > np.abs(a - b).mean()  # the grid reaches the lighting
+    with pytest.raises(ValueError, match="plane_grid"):
+        RenderPool(model, cams, 80, 80, plane_grid=0.0)
+
+
 def test_stereo_eyes_six_cm_apart():
     from pdc.humanoid.builder import HumanoidConfig, build_model
     model = build_model(HumanoidConfig())

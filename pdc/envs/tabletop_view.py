@@ -14,6 +14,11 @@ from pdc.vision.view import MODALITIES, agent_view, default_size
 # context; the model's are 28 x 16 (docs/vision.md: 8 x 4 renders the tabletop 4-10 % faster
 # and changes its images by 0.024/255 a pixel on average)
 RENDER_QUALITY = (8, 4)
+# the spacing in metres of the grid the floor plane is drawn as in the render context; the
+# scene's 0.1 m made its 30 m floor 360,000 quads a view, most of the render's cost
+# (docs/vision.md: 0.5 m renders the tabletop ~3x faster and changes its images by 0.003/255 a
+# pixel on average, the kitchen's by 0.04/255: per-vertex lighting on coarser quads)
+RENDER_PLANE_GRID = 0.5
 
 
 def view_pool(env, modality: str, size: int | None = None, workers: int = 1):
@@ -29,7 +34,8 @@ def view_pool(env, modality: str, size: int | None = None, workers: int = 1):
         env._pool = make_render_pool(env.render_backend, env.scene.model, MODALITIES[modality],
                                      size, size, device=env.render_device or None,
                                      depth=modality == "rgbd", segmentation=True,
-                                     workers=workers, quality=RENDER_QUALITY)
+                                     workers=workers, quality=RENDER_QUALITY,
+                                     plane_grid=RENDER_PLANE_GRID)
         env._pool_key = key
     return env._pool
 

@@ -263,13 +263,20 @@ class RenderPool:
     halves the cost on llvmpipe and keeps segmentation ids exact at edges (MSAA averages id
     colours). The offscreen buffer is made at least ``width`` x ``height``; the model itself is
     left as it was (geom colours and groups are read from it at every render).
+    ``quality``: (numslices, numstacks) of the built-in meshes in the render context (None: the
+    model's). ``plane_grid``: the spacing in metres of the grid plane geoms are drawn as (their
+    third size, read once when the context is made; None: the model's). A 30 m floor at the
+    model's 0.1 m is 360,000 quads in every view, most of the render's cost on llvmpipe
+    (docs/vision.md).
     """
 
     def __init__(self, model: mujoco.MjModel, cameras: Sequence[str], width: int, height: int,
                  depth: bool = False, segmentation: bool = False, workers: int = 1,
                  geomgroups: Sequence[int] = (0, 1, 2), multisample: bool = False,
-                 quality: tuple[int, int] | None = None):
+                 quality: tuple[int, int] | None = None, plane_grid: float | None = None):
         cam_ids = camera_ids(model, cameras, width, height, workers, geomgroups)
+        if plane_grid is not None and not plane_grid > 0:
+            raise ValueError(f"plane_grid must be a spacing > 0 in metres, got {plane_grid}")
         self.model, self.cameras = model, tuple(cameras)
         self.width, self.height, self.depth, self.segmentation = width, height, depth, segmentation
         self.quality = quality
@@ -279,16 +286,21 @@ class RenderPool:
         self._threads = [ThreadPoolExecutor(1, thread_name_prefix=f"render{k}")
                          for k in range(workers)]
         self._workers = []
-        # the MjrContext reads the offscreen size, the samples and the built-in meshes'
-        # tessellation once, at creation: set them for the pool, then restore the caller's model
+        # the MjrContext reads the offscreen size, the samples, the built-in meshes'
+        # tessellation and the planes' grids once, at creation: set them for the pool, then
+        # restore the caller's model
         vis = model.vis
         saved = (vis.global_.offwidth, vis.global_.offheight, vis.quality.offsamples,
                  vis.quality.numslices, vis.quality.numstacks)
+        planes = np.flatnonzero(model.geom_type == mujoco.mjtGeom.mjGEOM_PLANE)
+        saved_grid = model.geom_size[planes, 2].copy()
         vis.global_.offwidth = max(saved[0], cols * width)
         vis.global_.offheight = max(saved[1], rows * height)
         vis.quality.offsamples = saved[2] if multisample else 0
         if quality is not None:
             vis.quality.numslices, vis.quality.numstacks = (int(q) for q in quality)
+        if plane_grid is not None:
+            model.geom_size[planes, 2] = plane_grid
         try:
             for ex in self._threads:
                 self._workers.append(ex.submit(_Worker, model, cam_ids, width, height, option,
@@ -299,6 +311,7 @@ class RenderPool:
         finally:
             (vis.global_.offwidth, vis.global_.offheight, vis.quality.offsamples,
              vis.quality.numslices, vis.quality.numstacks) = saved
+            model.geom_size[planes, 2] = saved_grid
 
     def render(self, qpos: np.ndarray, mocap_pos: np.ndarray | None = None,
                mocap_quat: np.ndarray | None = None, targets=None,

@@ -32,13 +32,16 @@ class WarpRenderPool:
 
     ``workers`` is accepted for the ``RenderPool`` signature and not used (one launch renders
     the whole batch); ``multisample`` must stay False (the ray caster takes one sample per
-    pixel). ``device``: a Warp device name (None: the first CUDA GPU, else the CPU).
+    pixel). ``quality`` and ``plane_grid`` (the GL tessellation of built-in meshes and planes)
+    are accepted for the signature and not used: the ray caster intersects the exact shapes.
+    ``device``: a Warp device name (None: the first CUDA GPU, else the CPU).
     """
 
     def __init__(self, model: mujoco.MjModel, cameras: Sequence[str], width: int, height: int,
                  depth: bool = False, segmentation: bool = False, workers: int = 1,
                  geomgroups: Sequence[int] = (0, 1, 2), multisample: bool = False,
-                 quality: tuple[int, int] | None = None, device: str | None = None):
+                 quality: tuple[int, int] | None = None, plane_grid: float | None = None,
+                 device: str | None = None):
         self._cam_ids = camera_ids(model, cameras, width, height, workers, geomgroups)
         if multisample:
             raise ValueError("WarpRenderPool takes one sample per pixel (multisample=False)")
