@@ -25,6 +25,6 @@ train_oracle:               # through models/pulse_x_cpu (the prior's long run),
     lr_min: 0.00005         # iterations)
     lr_max: 0.0003
   runner:
-    iterations: 600         # 1.23M samples (15x the mini run): ~30 min alone on 2 cores (the
-    save_every: 100         # ninth session's 1,500 plateaued after 150)
-    keep_checkpoints: 10
+    iterations: 800         # 1.64M samples (20x the mini run): ~40 min alone on 2 cores (the
+    save_every: 100         # eleventh session's 600, continued to 800 in the twelfth; the
+    keep_checkpoints: 20    # ninth session's 1,500, before its reward fixes, plateaued)
