@@ -28,3 +28,16 @@ train_oracle:               # through models/pulse_x_cpu (the prior's long run),
     iterations: 800         # 1.64M samples (20x the mini run): ~40 min alone on 2 cores (the
     save_every: 100         # eleventh session's 600, continued to 800 in the twelfth; the
     keep_checkpoints: 20    # ninth session's 1,500, before its reward fixes, plateaued)
+train_tabletop:             # the visual policy (stereo 80x80), through models/pulse_x_cpu in its
+  num_envs: 32              # residual basis, as the oracle's long run (params.yaml: the task and
+  eval_rounds: 2            # action space are the oracle's); 64 evaluation episodes
+  torch_threads: 2          # the update on both cores: 79 samples/s against 50 with 1 thread
+  ppo:
+    lr: 0.0001              # adapted per epoch toward KL 0.02, within [2e-5, 3e-4]
+    desired_kl: 0.02
+    lr_min: 0.00002
+    lr_max: 0.0003
+  runner:
+    iterations: 320         # 328k samples: about 1.2 hours on 2 cores
+    save_every: 40
+    keep_checkpoints: 20

@@ -107,3 +107,41 @@ def test_stage_refuses_a_changed_modality_in_the_same_folder(inputs, tmp_path): 
     out, _ = proc.communicate(timeout=240)
     assert proc.returncode == 1 and "model.modality" in out
     assert np.isfinite(json.loads((tmp_path / "m.json").read_text())["d_pre"])
+
+
+def test_cpu_run_visual_writes_result_splits_and_curve(inputs, tmp_path):  # noqa: F811
+    """``python -m pdc.tools.cpu_run train_tabletop`` at a tiny size: the visual policy trains
+    in its own folders under the root (through the prior's long run), every kept checkpoint is
+    evaluated with its hidden state carried, and the result holds both object splits and the
+    target: the median at most half the untrained policy's."""
+    import yaml
+    from pdc.tools.cpu_run import run
+    from pdc.train.oracle import TabletopPaths
+    root = tmp_path / "repo"
+    d = TabletopPaths.mini()
+    for src, dst in ((inputs.scene, d.scene), (inputs.objects, d.objects),
+                     (inputs.pregrasps, d.pregrasps), (inputs.motions, d.motions)):
+        (root / dst).parent.mkdir(parents=True, exist_ok=True)
+        (root / dst).symlink_to(Path(src).resolve())
+    params, overrides = _tiny_params(tmp_path / "params.yaml", 2), tmp_path / "over.yaml"
+    overrides.write_text(yaml.safe_dump({"train_tabletop": {"runner": {
+        "iterations": 2, "save_every": 1, "keep_checkpoints": 5}}}))
+    out = dict(results_dir=root / "docs/results", img_dir=root / "docs/img", root=root)
+    with pytest.raises(SystemExit, match="cpu_run distill_prior"):  # the prior's long run first
+        run("train_tabletop", params, overrides, **out)
+    (root / "models").mkdir(parents=True, exist_ok=True)
+    (root / "models/pulse_x_cpu").symlink_to(Path(inputs.prior).resolve())
+    r = run("train_tabletop", params, overrides, **out)
+    assert (root / "models/tabletop_stereo_cpu/policy.pt").exists()
+    assert [c["samples"] for c in r["curve"]] == [1 * 2 * 4, 2 * 2 * 4]
+    half = 0.5 * r["untrained"]["pregrasp_distance_median_m"]
+    assert r["target"] == {"pregrasp_distance_median_m": f"<= {round(half, 4):g}"}
+    assert r["curve"][-1]["pregrasp_distance_median_m"] == pytest.approx(
+        r["metrics"]["pregrasp_distance_median_m"])  # the final checkpoint is the final policy
+    saved = json.loads((root / "docs/results/tabletop_stereo_cpu.json").read_text())
+    splits = saved["metrics"]["splits"]
+    config = json.loads((root / "models/tabletop_stereo_cpu/config.json").read_text())
+    check_tabletop_summary(splits["train"], 2, config["objects"])
+    assert splits["test"]["episodes"] == 2
+    assert set(splits["train"]["per_object"]).isdisjoint(splits["test"]["per_object"])
+    assert (root / "docs/img/tabletop_stereo_cpu_run.png").stat().st_size > 5000

@@ -3,6 +3,7 @@
     python -m pdc.tools.cpu_run train_imitator [--params params.yaml --overrides params-cpu.yaml]
     python -m pdc.tools.cpu_run distill_prior     # from the imitator's long run (models/phc_x_cpu)
     python -m pdc.tools.cpu_run train_oracle      # in the prior's long run (models/pulse_x_cpu)
+    python -m pdc.tools.cpu_run train_tabletop    # the visual policy (stereo), same prior
 
 The stage's section of ``params.yaml`` with ``params-cpu.yaml``'s section merged over it (key by
 key) trains in its own folders, beside the mini run's and never in them:
@@ -20,17 +21,19 @@ Then every kept checkpoint is evaluated (the stage's own evaluation), and two fi
                                    figures and the first checkpoint that meets the stage's
                                    target (imitator: success >= 0.95, E_mpjpe <= 40 mm; state
                                    oracle: median pre-grasp distance at contact start <= 0.10
-                                   m and a pick-up rate above 0, on the training objects)
+                                   m and a pick-up rate above 0, on the training objects;
+                                   visual policy: that median at most half the untrained
+                                   policy's)
     docs/img/<name>_cpu_run.png    the stage's figures against samples and against wall-clock
-                                   (imitator: success, E_mpjpe; oracle: the pre-grasp
+                                   (imitator: success, E_mpjpe; tabletop: the pre-grasp
                                    distance, pick-up and success rates)
 
 The runs chain: the prior's is distilled from the imitator's long run (``models/phc_x_cpu``; its
 target is the student within 0.10 of the teacher's success and 25 mm of its E_mpjpe, and its
-curve shows the student's success and E_mpjpe), and the oracle's acts through the prior's long
-run (``models/pulse_x_cpu``). The state oracle's result also holds the final policy's figures on both object splits
-(``splits``: ``train`` and ``test``, each with success, pick-up rate, E_pos and the distances,
-per object too).
+curve shows the student's success and E_mpjpe), and the oracle's and the visual policy's act
+through the prior's long run (``models/pulse_x_cpu``). The tabletop results also hold the final
+policy's figures on both object splits (``splits``: ``train`` and ``test``, each with success,
+pick-up rate, E_pos and the distances, per object too).
 
 Killed, it resumes from its newest checkpoint; finished, it only re-evaluates and rewrites the two
 files.
@@ -62,6 +65,7 @@ from pdc.train.prior import DistillPriorConfig, PriorPaths, distill_prior  # noq
 from pdc.train.oracle import (OutputPaths, TabletopPaths, TrainOracleConfig,  # noqa: E402
                               train_oracle)
 from pdc.train.provenance import git_revision  # noqa: E402
+from pdc.train.tabletop import TrainTabletopConfig, train_tabletop  # noqa: E402
 
 
 def merge(base: dict, over: dict) -> dict:
@@ -81,7 +85,8 @@ class LongRun:
     train: Callable[[dict, Path, Path, Path], dict]  # (section, root, checkpoints, model_dir)
     curve: Callable[[Path, Path], list[dict]]  # (root, checkpoints) -> [{iteration, samples,..}]
     headline: tuple[str, ...]  # the metrics copied into the result
-    target: dict[str, tuple[str, float]]  # metric -> (">=" or "<=", value): the run's goal
+    target: dict[str, tuple[str, float]] | Callable[[dict], dict[str, tuple[str, float]]]
+    # metric -> (">=" or "<=", value): the run's goal (or a function of the untrained figures)
     panel: Callable  # (matplotlib axis, x, curve rows, x label): one panel of the curve
 
 
@@ -141,6 +146,33 @@ def _oracle_curve(root: Path, checkpoints: Path) -> list[dict]:
     return oracle_curve.evaluate_checkpoints(checkpoints, _tabletop_inputs(root))
 
 
+def _train_visual(section: dict, root: Path, checkpoints: Path, model_dir: Path) -> dict:
+    """Train (or resume) the visual policy, then evaluate the final one on both object
+    splits."""
+    cfg = from_dict(TrainTabletopConfig, section, "train_tabletop")
+    inputs = _tabletop_inputs(root)
+    if not (inputs.prior / "pulse.pt").is_file():
+        raise SystemExit(f"{inputs.prior}: missing; run `python -m pdc.tools.cpu_run "
+                         "distill_prior` first")
+    metrics = train_tabletop(cfg, inputs, OutputPaths(checkpoints, model_dir,
+                                                      model_dir / "metrics.json",
+                                                      model_dir / "train.csv"))
+    metrics["splits"] = oracle_curve.evaluate_visual_splits(cfg, inputs, model_dir)
+    return metrics
+
+
+def _visual_curve(root: Path, checkpoints: Path) -> list[dict]:
+    return oracle_curve.evaluate_checkpoints(checkpoints, _tabletop_inputs(root),
+                                             "train_tabletop")
+
+
+def _half_the_untrained(untrained: dict) -> dict[str, tuple[str, float]]:
+    """The visual run's goal: the median pre-grasp distance at contact start at most half the
+    untrained policy's (issue 19)."""
+    return {"pregrasp_distance_median_m": ("<=", round(
+        0.5 * untrained["pregrasp_distance_median_m"], 4))}
+
+
 TABLETOP_HEADLINE = ("success_rate", "pick_rate", "epos_mm", "pregrasp_distance_median_m",
                      "pregrasp_distance_m", "min_pregrasp_distance_m", "per_object", "splits")
 
@@ -159,6 +191,9 @@ RUNS = {"train_imitator": LongRun(
     "train_oracle": LongRun(
     "tabletop_state", _train_oracle, _oracle_curve, TABLETOP_HEADLINE,
     {"pregrasp_distance_median_m": ("<=", 0.10), "pick_rate": (">", 0.0)},
+    oracle_curve.panel),
+    "train_tabletop": LongRun(
+    "tabletop_stereo", _train_visual, _visual_curve, TABLETOP_HEADLINE, _half_the_untrained,
     oracle_curve.panel)}
 
 _OPS = {">=": lambda a, b: a >= b, "<=": lambda a, b: a <= b, ">": lambda a, b: a > b,
@@ -222,6 +257,7 @@ def run(stage: str, params: Path, overrides: Path, results_dir: Path = Path("doc
     for r in rows:
         r["minutes"] = round(seconds.get(int(r["iteration"]), float("nan")) / 60.0, 2)
     hours = seconds[max(seconds)] / 3600.0 if seconds else 0.0
+    target = spec.target(metrics["untrained"]) if callable(spec.target) else spec.target
     result = {
         "stage": stage, "metrics": {k: metrics[k] for k in spec.headline if k in metrics},
         "untrained": {k: metrics["untrained"][k] for k in spec.headline
@@ -229,9 +265,9 @@ def run(stage: str, params: Path, overrides: Path, results_dir: Path = Path("doc
         "samples": metrics["samples"], "iterations": metrics["iterations"],
         "hours": float(f"{hours:.3g}"), "seconds": round(hours * 3600.0, 1),
         "cores": os.cpu_count(),
-        "target": {k: f"{op} {v:g}" for k, (op, v) in spec.target.items()},
+        "target": {k: f"{op} {v:g}" for k, (op, v) in target.items()},
         "target_reached_at": next(({k: r[k] for k in ("iteration", "samples", "minutes")}
-                                   for r in rows if meets(r, spec.target)), None),
+                                   for r in rows if meets(r, target)), None),
         "command": command or f"python -m pdc.tools.cpu_run {stage}",
         "revision": git_revision(root), "training_revision": first_revision(checkpoints),
         "overrides": extra.get(stage, {}), "curve": rows}
