@@ -189,7 +189,7 @@ synth_kitchens:
 # an MLP in the PULSE-X latent space. Mini scale: a few minutes on 2 cores.
 train_oracle:
   seed: 0
-  num_envs: 64             # 64 envs x 40 iterations: 0.75-0.83 of the untrained distance over seeds
+  num_envs: 64             # 64 envs x 40 iterations: 0.73-0.80 of the untrained distance over seeds
                            # 0-2 (16 x 80 or x 120: 0.64-0.90, seed 0 the worst; docs/prior.md)
   num_threads: 0
   nproc: 1                 # processes, torchrun data-parallel (docs/distributed.md)
@@ -244,15 +244,15 @@ train_oracle:
     seed: 0
 
 # Visual tabletop policy (docs/visual_policy.md): CNN(-Siamese)-GRU-MLP from the agent's view,
-# recurrent PPO, asymmetric critic. Mini scale: about 6 minutes on 2 cores; paper: params-paper.yaml.
+# recurrent PPO, asymmetric critic. Mini scale: about 9 minutes on 2 cores; paper: params-paper.yaml.
 train_tabletop:
   seed: 0
-  num_envs: 16
+  num_envs: 32
   num_threads: 0
   nproc: 1                 # processes, torchrun data-parallel (docs/distributed.md)
   sim_backend: cpu          # cpu | warp (MuJoCo Warp, the [warp] extra: docs/gpu_backend.md)
   render_backend: cpu       # cpu (OpenGL) | warp (ray caster)
-  torch_threads: 1
+  torch_threads: 2           # the update on both cores (1.6x the samples/s of one thread)
   substeps: 4
   eval_rounds: 1
   eval_seed: 1
@@ -261,14 +261,17 @@ train_tabletop:
   env:
     split: train
     action_space: latent      # latent (PULSE-X) | joints (ablation)
+    latent_basis: 8           # the oracle's action space: the prior's 8 main residual directions
+                              # (in raw latent units at sigma 0.36 the decoder barely answered)
     contact_start_s: 2.0
     carry_s: 2.0
     release_s: 1.0
     goal_period_s: 2.0
+    spawn_y: hand             # as the oracle's (docs/tabletop.md)
     rewards:
       approach: {weight: 5.0, params: {radius: 0.2}}
-      pregrasp: {weight: 1.0, params: {radius: 0.2, w_pos: 0.5, w_rot: 0.3, k_pos: 100.0,
-                                       k_rot: 100.0}}
+      pregrasp: {weight: 1.0, params: {radius: 0.5, w_pos: 0.5, w_rot: 0.3, k_pos: 20.0,
+                                       k_rot: 100.0}}  # as the oracle's
       object: {weight: 1.0, params: {k: 5.0}}
       release: {weight: 1.0, params: {}}
       look_at: {weight: 0.1, params: {}}   # ablation: weight 0
@@ -284,6 +287,7 @@ train_tabletop:
     activation: silu
     recurrent: true
   ppo:
+    grad_clip: separate       # as the oracle's (docs/rl.md)
     horizon: 32
     seq_len: 16
     gamma: 0.99
@@ -293,10 +297,11 @@ train_tabletop:
     desired_kl: 0.0
     epochs: 4
     minibatches: 4
-    action_sigma: 0.36        # the paper's
+    action_sigma: 1.0         # in the basis, as the oracle's (the paper's 0.36 is in raw latent
+                              # units)
   runner:
-    iterations: 12
-    save_every: 4
+    iterations: 30            # 30,720 samples
+    save_every: 10
     keep_checkpoints: 2
     seed: 0
 
@@ -320,6 +325,7 @@ train_kitchen:
   env:
     split: train
     action_space: latent
+    latent_basis: 8           # the warm start's action space (train_tabletop's)
     contact_start_s: 3.0      # paper-scale default 5 + 4 + 1 = 10 s a segment (300 frames)
     carry_s: 2.0
     release_s: 1.0
@@ -344,7 +350,7 @@ train_kitchen:
     desired_kl: 0.0
     epochs: 4
     minibatches: 4
-    action_sigma: 0.36
+    action_sigma: 1.0         # in the basis, as train_tabletop's
   runner:
     iterations: 6
     save_every: 2

@@ -382,6 +382,22 @@ def test_stage_warm_starts_trains_resumes_after_a_kill(paths, tmp_path):
     assert "reward/drawer" in header and "episode/search" in header
 
 
+def test_a_warm_start_in_another_action_space_is_refused_by_name(paths, tmp_path):
+    """The tiny tabletop policy acts in the raw latent (48); a kitchen in the residual basis (8
+    actions) cannot continue it: the stage says which folder and which params, and writes
+    nothing."""
+    from pdc.train.kitchen import train_kitchen
+    from pdc.train.oracle import OutputPaths
+    cfg = from_dict(TrainKitchenConfig, {"num_threads": 1, "envs_per_scene": 1,
+                                         "env": {**SHORT, "latent_basis": 8}})
+    out = OutputPaths(checkpoints=tmp_path / "ck", model_dir=tmp_path / "model",
+                      metrics=tmp_path / "m.json", plots=tmp_path / "p.csv")
+    with pytest.raises(ValueError, match=r"tabletop_stereo: the tabletop policy reads \d+ / "
+                                         r"acts 48, the kitchen gives \d+ / 8 .*latent_basis"):
+        train_kitchen(cfg, paths, out)
+    assert not any(tmp_path.iterdir())
+
+
 def test_a_scene_that_is_not_a_kitchen_is_refused_by_name(paths, inputs):  # noqa: F811
     from pdc.envs.kitchen_scene import build_kitchen_scene
     with pytest.raises(ValueError, match=r"tabletop/scene.json: not a kitchen scene"):

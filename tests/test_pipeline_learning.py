@@ -10,6 +10,14 @@ gave 0.798, 0.753 and 0.733 of the untrained mean distance for seeds 0, 1 and 2,
 0.668 and 0.732 of its median (docs/prior.md, "Issue 18, eleventh session"), so the check asks
 for 0.85 of both. (The tenth session's params, spawned anywhere in the region: 0.75, 0.83, 0.82
 and 0.84, 0.86, 0.90.)
+
+Issue 8's learning check (issue 19): the stereo policy, from pixels and proprioception, approaches
+better than its untrained policy. In the same action space as the oracle (the residual basis at
+sigma 1.0), from the same starts and reward, 30 iterations at 32 envs (30,720 samples) gave 0.779,
+0.798 and 0.758 of the untrained mean distance for seeds 0, 1 and 2, and 0.755, 0.713 and 0.697
+of its median (docs/visual_policy.md, "The mini run"), so the check asks for 0.85 of both. (The
+old mini run, in the raw latent at sigma 0.36 from the region's spawn, 6,144 samples: 0.98 and
+1.00; it did not learn.)
 """
 
 from __future__ import annotations
@@ -22,6 +30,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 # trained / untrained pre-grasp distance at contact start, at most: mean, median
 ORACLE_MARGIN = {"d_pre": 0.85, "d_med": 0.85}
+VISUAL_MARGIN = {"d_pre": 0.85, "d_med": 0.85}
 
 
 def _row(name: str) -> dict:
@@ -35,3 +44,11 @@ def _row(name: str) -> dict:
 def test_the_state_oracle_approaches_better_than_untrained(column):
     trained, untrained = _row("tabletop_state"), _row("tabletop_state_untrained")
     assert trained[column] <= ORACLE_MARGIN[column] * untrained[column], (trained, untrained)
+
+
+@pytest.mark.parametrize("column", ["d_pre", "d_med"])
+def test_the_visual_policy_approaches_better_than_untrained(column):
+    """Issue 8's learning check (issue 19): the stereo policy, from pixels and proprioception,
+    brings the commanded hand nearer its pre-grasp at contact start than its untrained policy."""
+    trained, untrained = _row("tabletop_stereo"), _row("tabletop_stereo_untrained")
+    assert trained[column] <= VISUAL_MARGIN[column] * untrained[column], (trained, untrained)

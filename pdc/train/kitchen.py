@@ -194,7 +194,8 @@ def train_kitchen(cfg: TrainKitchenConfig, inputs: KitchenPaths, out: OutputPath
     if env.obs_dim != tabletop["obs_dim"] or env.act_dim != tabletop["act_dim"]:
         raise ValueError(f"{inputs.tabletop}: the tabletop policy reads {tabletop['obs_dim']} "
                          f"/ acts {tabletop['act_dim']}, the kitchen gives {env.obs_dim} / "
-                         f"{env.act_dim}")
+                         f"{env.act_dim} (train_kitchen.env.action_space and latent_basis "
+                         f"must be train_tabletop's)")
     out.checkpoints.mkdir(parents=True, exist_ok=True)
     fingerprints = input_fingerprints({"kitchens": inputs.kitchens, "objects": inputs.objects,
                                        "pregrasps": inputs.pregrasps, "motions": inputs.motions,
