@@ -397,6 +397,16 @@ def test_stage_names_a_missing_input(inputs, tmp_path):
     assert proc.returncode == 1 and "nope/pulse.pt: missing" in out
 
 
+def link_mini_inputs(inputs, root: Path) -> None:
+    """The mini tabletop inputs linked under ``root`` at the pipeline's paths, as a checkout
+    holds them (the long runs' commands read them there)."""
+    d = TabletopPaths.mini()
+    for src, dst in ((inputs.scene, d.scene), (inputs.objects, d.objects),
+                     (inputs.pregrasps, d.pregrasps), (inputs.motions, d.motions)):
+        (root / dst).parent.mkdir(parents=True, exist_ok=True)
+        (root / dst).symlink_to(Path(src).resolve())
+
+
 def test_cpu_run_oracle_writes_result_splits_and_curve(inputs, tmp_path):
     """``python -m pdc.tools.cpu_run train_oracle`` at a tiny size: the oracle trains in its
     own folders under the root, every kept checkpoint is evaluated for the curve, and the result
@@ -405,11 +415,7 @@ def test_cpu_run_oracle_writes_result_splits_and_curve(inputs, tmp_path):
     import yaml
     from pdc.tools.cpu_run import meets, run
     root = tmp_path / "repo"
-    d = TabletopPaths.mini()
-    for src, dst in ((inputs.scene, d.scene), (inputs.objects, d.objects),
-                     (inputs.pregrasps, d.pregrasps), (inputs.motions, d.motions)):
-        (root / dst).parent.mkdir(parents=True, exist_ok=True)
-        (root / dst).symlink_to(Path(src).resolve())
+    link_mini_inputs(inputs, root)
     params, overrides = _tiny_params(tmp_path / "params.yaml", 2), tmp_path / "over.yaml"
     overrides.write_text(yaml.safe_dump({"train_oracle": {"runner": {
         "iterations": 4, "save_every": 2, "keep_checkpoints": 5}}}))

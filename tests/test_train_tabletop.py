@@ -12,7 +12,8 @@ import pytest
 import torch
 from conftest import kill_after_checkpoint, start_stage
 from test_objects import stage  # noqa: F401  (the shared extract_pregrasps run)
-from test_tabletop import _env, check_tabletop_summary, inputs  # noqa: F401  (mini inputs)
+from test_tabletop import (_env, check_tabletop_summary, inputs,  # noqa: F401  (mini inputs)
+                           link_mini_inputs)
 
 from pdc.envs.latent import PROPRIO_DIM
 from pdc.envs.tabletop_visual import VisualTabletopEnv
@@ -116,13 +117,8 @@ def test_cpu_run_visual_writes_result_splits_and_curve(inputs, tmp_path):  # noq
     target: the median at most half the untrained policy's."""
     import yaml
     from pdc.tools.cpu_run import run
-    from pdc.train.oracle import TabletopPaths
     root = tmp_path / "repo"
-    d = TabletopPaths.mini()
-    for src, dst in ((inputs.scene, d.scene), (inputs.objects, d.objects),
-                     (inputs.pregrasps, d.pregrasps), (inputs.motions, d.motions)):
-        (root / dst).parent.mkdir(parents=True, exist_ok=True)
-        (root / dst).symlink_to(Path(src).resolve())
+    link_mini_inputs(inputs, root)
     params, overrides = _tiny_params(tmp_path / "params.yaml", 2), tmp_path / "over.yaml"
     overrides.write_text(yaml.safe_dump({"train_tabletop": {"runner": {
         "iterations": 2, "save_every": 1, "keep_checkpoints": 5}}}))

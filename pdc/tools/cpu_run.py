@@ -128,18 +128,24 @@ def _tabletop_inputs(root: Path) -> TabletopPaths:
                                                Path("models/pulse_x_cpu"))))
 
 
-def _train_oracle(section: dict, root: Path, checkpoints: Path, model_dir: Path) -> dict:
-    """Train (or resume) the oracle, then evaluate the final policy on both object splits."""
-    cfg = from_dict(TrainOracleConfig, section, "train_oracle")
+def _train_in_the_prior(train, evaluate_splits, cfg, root: Path, checkpoints: Path,
+                        model_dir: Path) -> dict:
+    """Train (or resume) a tabletop policy through the prior's long run, then evaluate the
+    final one on both object splits."""
     inputs = _tabletop_inputs(root)
     if not (inputs.prior / "pulse.pt").is_file():
         raise SystemExit(f"{inputs.prior}: missing; run `python -m pdc.tools.cpu_run "
                          "distill_prior` first")
-    metrics = train_oracle(cfg, inputs, OutputPaths(checkpoints, model_dir,
-                                                    model_dir / "metrics.json",
-                                                    model_dir / "train.csv"))
-    metrics["splits"] = oracle_curve.evaluate_splits(cfg, inputs, model_dir)
+    metrics = train(cfg, inputs, OutputPaths(checkpoints, model_dir, model_dir / "metrics.json",
+                                             model_dir / "train.csv"))
+    metrics["splits"] = evaluate_splits(cfg, inputs, model_dir)
     return metrics
+
+
+def _train_oracle(section: dict, root: Path, checkpoints: Path, model_dir: Path) -> dict:
+    return _train_in_the_prior(train_oracle, oracle_curve.evaluate_splits,
+                               from_dict(TrainOracleConfig, section, "train_oracle"), root,
+                               checkpoints, model_dir)
 
 
 def _oracle_curve(root: Path, checkpoints: Path) -> list[dict]:
@@ -147,18 +153,9 @@ def _oracle_curve(root: Path, checkpoints: Path) -> list[dict]:
 
 
 def _train_visual(section: dict, root: Path, checkpoints: Path, model_dir: Path) -> dict:
-    """Train (or resume) the visual policy, then evaluate the final one on both object
-    splits."""
-    cfg = from_dict(TrainTabletopConfig, section, "train_tabletop")
-    inputs = _tabletop_inputs(root)
-    if not (inputs.prior / "pulse.pt").is_file():
-        raise SystemExit(f"{inputs.prior}: missing; run `python -m pdc.tools.cpu_run "
-                         "distill_prior` first")
-    metrics = train_tabletop(cfg, inputs, OutputPaths(checkpoints, model_dir,
-                                                      model_dir / "metrics.json",
-                                                      model_dir / "train.csv"))
-    metrics["splits"] = oracle_curve.evaluate_visual_splits(cfg, inputs, model_dir)
-    return metrics
+    return _train_in_the_prior(train_tabletop, oracle_curve.evaluate_visual_splits,
+                               from_dict(TrainTabletopConfig, section, "train_tabletop"), root,
+                               checkpoints, model_dir)
 
 
 def _visual_curve(root: Path, checkpoints: Path) -> list[dict]:
