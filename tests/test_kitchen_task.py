@@ -23,7 +23,9 @@ from pdc.envs.latent import PROPRIO_DIM
 from pdc.rl import checkpoint as ckpt
 from pdc.scenes.build import build_scene
 from pdc.scenes.config import SynthKitchensConfig
-from pdc.train.kitchen import KitchenPaths, TrainKitchenConfig, make_kitchen_env, warm_start
+from pdc.train.kitchen import (KitchenPaths, TrainKitchenConfig, make_kitchen_env, train_kitchen,
+                               warm_start)
+from pdc.train.oracle import OutputPaths
 from pdc.train.policy_io import save_policy
 from pdc.train.tabletop import TrainTabletopConfig, make_policy
 
@@ -386,8 +388,6 @@ def test_a_warm_start_in_another_action_space_is_refused_by_name(paths, tmp_path
     """The tiny tabletop policy acts in the raw latent (48); a kitchen in the residual basis (8
     actions) cannot continue it: the stage says which folder and which params, and writes
     nothing."""
-    from pdc.train.kitchen import train_kitchen
-    from pdc.train.oracle import OutputPaths
     cfg = from_dict(TrainKitchenConfig, {"num_threads": 1, "envs_per_scene": 1,
                                          "env": {**SHORT, "latent_basis": 8}})
     out = OutputPaths(checkpoints=tmp_path / "ck", model_dir=tmp_path / "model",

@@ -28,9 +28,10 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-# trained / untrained pre-grasp distance at contact start, at most: mean, median
-ORACLE_MARGIN = {"d_pre": 0.85, "d_med": 0.85}
-VISUAL_MARGIN = {"d_pre": 0.85, "d_med": 0.85}
+# trained / untrained pre-grasp distance at contact start, at most: mean, median; per stage
+# (tabletop_state: the state oracle, issue 7; tabletop_stereo: the visual policy, issue 8)
+MARGIN = {"tabletop_state": {"d_pre": 0.85, "d_med": 0.85},
+          "tabletop_stereo": {"d_pre": 0.85, "d_med": 0.85}}
 
 
 def _row(name: str) -> dict:
@@ -41,14 +42,9 @@ def _row(name: str) -> dict:
 
 
 @pytest.mark.parametrize("column", ["d_pre", "d_med"])
-def test_the_state_oracle_approaches_better_than_untrained(column):
-    trained, untrained = _row("tabletop_state"), _row("tabletop_state_untrained")
-    assert trained[column] <= ORACLE_MARGIN[column] * untrained[column], (trained, untrained)
-
-
-@pytest.mark.parametrize("column", ["d_pre", "d_med"])
-def test_the_visual_policy_approaches_better_than_untrained(column):
-    """Issue 8's learning check (issue 19): the stereo policy, from pixels and proprioception,
-    brings the commanded hand nearer its pre-grasp at contact start than its untrained policy."""
-    trained, untrained = _row("tabletop_stereo"), _row("tabletop_stereo_untrained")
-    assert trained[column] <= VISUAL_MARGIN[column] * untrained[column], (trained, untrained)
+@pytest.mark.parametrize("stage", sorted(MARGIN))
+def test_the_policy_approaches_better_than_untrained(stage, column):
+    """The state oracle and the stereo policy (from pixels and proprioception) bring the
+    commanded hand nearer its pre-grasp at contact start than their untrained policies."""
+    trained, untrained = _row(stage), _row(f"{stage}_untrained")
+    assert trained[column] <= MARGIN[stage][column] * untrained[column], (trained, untrained)
