@@ -21,6 +21,7 @@ def _ctx(n=2, **over):
            "hand_pos": np.zeros((n, 2, J, 3)), "pre_pos": np.zeros((n, 2, J, 3)),
            "hand_quat": np.tile([1.0, 0, 0, 0], (n, 2, J, 1)),
            "pre_quat": np.tile([1.0, 0, 0, 0], (n, 2, J, 1)),
+           "hand_vel": np.zeros((n, 2, J, 3)),
            "hand_dist": np.zeros((n, 2)), "hand_dist_prev": np.zeros((n, 2)),
            "obj_pos": np.zeros((n, 3)), "target_pos": np.zeros((n, 3)),
            "touch": np.zeros((n, 2), bool), "eye": np.zeros((n, 3)),
@@ -93,6 +94,46 @@ def test_pregrasp_averages_used_hands():
                hand_dist=np.array([[0.1, 0.0]]))
     left = 0.5 * np.exp(-1.0) + 0.3
     assert tt.pregrasp(ctx) == pytest.approx([(left + 0.8) / 2])
+
+
+def test_hold_pays_a_stopped_hand_at_its_pregrasp_not_one_sweeping_through():
+    hand = np.zeros((2, 2, J, 3))
+    hand[:, 1, :, 0] = 0.1  # both envs' right hands 10 cm off: e_p = 0.01 m^2
+    vel = np.zeros((2, 2, J, 3))
+    vel[1, 1, :, 1] = 0.5  # env 1's right hand moves at 0.5 m/s: e_v = 0.25 m^2/s^2
+    ctx = _ctx(2, hand_pos=hand, hand_vel=vel, hand_dist=np.array([[0.0, 0.1]] * 2))
+    still = np.exp(-100 * 0.01)
+    assert tt.hold(ctx) == pytest.approx([still, still * np.exp(-10 * 0.25)])
+    # pregrasp cannot tell the two apart
+    assert tt.pregrasp(ctx)[0] == pytest.approx(tt.pregrasp(ctx)[1])
+    vel[:, 0] = 9.0  # the unused hand's speed does not count
+    assert tt.hold(ctx)[0] == pytest.approx(still)
+    ctx["hand_dist"] = np.array([[0.0, 0.3]] * 2)  # beyond the radius
+    assert tt.hold(ctx) == pytest.approx([0.0, 0.0])
+    ctx["hand_dist"] = np.array([[0.0, 0.1]] * 2)
+    ctx["before"][:] = False  # after contact start
+    assert tt.hold(ctx) == pytest.approx([0.0, 0.0])
+
+
+def test_one_term_function_serves_two_entries_with_its_own_params():
+    """A reward entry may name the function it uses (``term``): a coarse and a fine kernel of
+    the pre-grasp distance, each logged under its own name; an unknown ``term`` is refused by
+    name."""
+    from pdc.envs.terms import TermConfig, combine
+    hand = np.zeros((1, 2, J, 3))
+    hand[0, 1, :, 0] = 0.1
+    ctx = _ctx(1, hand_pos=hand, hand_dist=np.array([[0.0, 0.1]]))
+    config = {"pregrasp": TermConfig(1.0, {"radius": 0.5, "k_pos": 20.0}),
+              "pregrasp_fine": TermConfig(2.0, {"radius": 0.2, "k_pos": 200.0, "w_rot": 0.0},
+                                          term="pregrasp")}
+    total, parts = combine(tt.REWARD_TERMS, config, ctx)
+    coarse = 0.5 * np.exp(-20 * 0.01) + 0.3
+    fine = 2.0 * 0.5 * np.exp(-200 * 0.01)
+    assert parts["pregrasp"] == pytest.approx([coarse])
+    assert parts["pregrasp_fine"] == pytest.approx([fine])
+    assert total == pytest.approx([coarse + fine])
+    with pytest.raises(ValueError, match=r"pregrasp_fine \(term: pregrasp_typo\)"):
+        combine(tt.REWARD_TERMS, {"pregrasp_fine": TermConfig(term="pregrasp_typo")}, ctx)
 
 
 def test_object_needs_the_correct_hand():

@@ -427,7 +427,8 @@ class TabletopEnv(StartPoses, DeviceArrays):
         T = self._to_task  # the host's bookkeeping in the math's kind (itself on the host)
         return {"before": T(before), "carry": T(carry), "after": T(after), "hand_used": T(used),
                 "hand_pos": hand_pos, "pre_pos": pre_pos, "hand_quat": hand_quat,
-                "pre_quat": pre_quat, "hand_dist": tt.hand_distance(hand_pos, pre_pos),
+                "pre_quat": pre_quat, "hand_vel": state.body_vel[:, self.scene.hand_body_index],
+                "hand_dist": tt.hand_distance(hand_pos, pre_pos),
                 "hand_dist_prev": T(self.hand_dist_prev), "obj_pos": obj_pos,
                 "target_pos": T(self.goal.copy()), "touch": touch, "eye": eye, "gaze": gaze,
                 "head_z": state.body_pos[:, HEAD, 2], "touched": T(self.touched.copy()),

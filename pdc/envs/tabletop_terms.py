@@ -7,6 +7,7 @@ Context keys (N envs, hand axis [2] = L, R, J = 16 joints per hand: wrist + 15 f
   hand_used              [N, 2] bool  the hands the task asks for
   hand_pos, pre_pos      [N, 2, J, 3] hand joints now / at the pre-grasp (world, m)
   hand_quat, pre_quat    [N, 2, J, 4] their orientations (w, x, y, z)
+  hand_vel               [N, 2, J, 3] their linear velocities (world, m/s)
   hand_dist, hand_dist_prev  [N, 2]  mean joint distance to the pre-grasp now / a step ago (m)
   obj_pos, target_pos    [N, 3]  object origin and the goal marker (world, m)
   touch                  [N, 2] bool  the hand (wrist subtree) touches the object
@@ -20,7 +21,7 @@ Context keys (N envs, hand axis [2] = L, R, J = 16 joints per hand: wrist + 15 f
   far_steps              [N] int  consecutive carrying steps with the object far from the marker
 
 Rewards (weights and parameters come from params.yaml; ``docs/tabletop.md`` has the equations):
-approach, pregrasp, object, release, look_at. Terminations: no_contact, late_contact,
+approach, pregrasp, hold, object, release, look_at. Terminations: no_contact, late_contact,
 far_from_marker, fallen.
 
 Every term is written against the Python array API (``array_api_compat``): NumPy arrays (the C
@@ -81,6 +82,20 @@ def pregrasp(ctx: dict, radius: float = 0.2, w_pos: float = 0.5, w_rot: float = 
     return _where(ctx["before"], mean_used(value * near, ctx["hand_used"]), 0.0)
 
 
+def hold(ctx: dict, radius: float = 0.2, k_pos: float = 100.0, k_vel: float = 10.0):
+    """Being at the pre-grasp *and still*, before contact start, per used hand within
+    ``radius``: ``exp(-k_pos e_p) exp(-k_vel e_v)``, ``e_p`` as in ``pregrasp`` and ``e_v`` the
+    mean squared joint speed (m^2/s^2). ``pregrasp`` pays a hand sweeping through its
+    pre-grasp as much as one stopped there; this pays only the stop (the oracle found its
+    pre-grasps and did not hold them until contact start: docs/prior.md)."""
+    xp = array_namespace(ctx["hand_pos"])
+    e_pos = xp.mean(xp.sum(xp.square(ctx["hand_pos"] - ctx["pre_pos"]), axis=-1), axis=-1)
+    e_vel = xp.mean(xp.sum(xp.square(ctx["hand_vel"]), axis=-1), axis=-1)
+    value = xp.exp(-k_pos * e_pos) * xp.exp(-k_vel * e_vel)
+    near = ctx["hand_dist"] <= radius
+    return _where(ctx["before"], mean_used(value * near, ctx["hand_used"]), 0.0)
+
+
 def correct_touch(touch, hand_used):
     """[N] bool: every used hand touches the object (and at least one hand is used)."""
     xp = array_namespace(touch, hand_used)
@@ -124,7 +139,7 @@ def look_at(ctx: dict):
     return 1.0 - xp.sqrt(1.0 - cos)
 
 
-REWARD_TERMS = {"approach": approach, "pregrasp": pregrasp, "object": object_,
+REWARD_TERMS = {"approach": approach, "pregrasp": pregrasp, "hold": hold, "object": object_,
                 "release": release, "look_at": look_at}
 
 
