@@ -15,7 +15,10 @@ train_oracle:               # through models/pulse_x_cpu (the prior's long run),
   num_envs: 64              # residual basis as the mini run (params.yaml: env.latent_basis);
                             # 64 envs: 1.7x the samples/s of 16 on 2 cores, KL 0.01 at lr 1.5e-4
   env:                      # (spawn_y: hand, the pregrasp term from 0.5 m and grad_clip:
-    rewards:                # separate are the mini run's, params.yaml) approach pays progress
+    latent_basis: 16        # separate are the mini run's, params.yaml); the prior's 16 main
+                            # residual directions (8: 0.245 m median at iteration 100, 16: 0.216;
+                            # docs/prior.md, fourteenth session)
+    rewards:                # approach pays progress
       approach: {weight: 5.0, params: {radius: 0.05}}  # down to 5 cm (the mini run's 0.2 m
                                                        # left a dead zone where pregrasp paid
                                                        # ~0.01 at k_pos 100)
@@ -25,8 +28,8 @@ train_oracle:               # through models/pulse_x_cpu (the prior's long run),
     lr_min: 0.00005         # iterations)
     lr_max: 0.0003
   runner:
-    iterations: 800         # 1.64M samples (20x the mini run): ~40 min alone on 2 cores (the
-    save_every: 100         # eleventh session's 600, continued to 800 in the twelfth; the
+    iterations: 600         # 1.23M samples (15x the mini run): ~30 min alone on 2 cores (the
+    save_every: 100         # 8-direction runs flattened from 400 at 0.19-0.21 m to 800; the
     keep_checkpoints: 20    # ninth session's 1,500, before its reward fixes, plateaued)
 train_tabletop:             # the visual policy (stereo 80x80), through models/pulse_x_cpu in its
   num_envs: 32              # residual basis, as the oracle's long run (params.yaml: the task and

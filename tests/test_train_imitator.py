@@ -177,3 +177,16 @@ def test_input_fingerprints_follow_weights_and_data_not_reports(tmp_path):
     assert set(now) == {"prior"}
     assert changed_inputs({"prior": before}, now) == ["input prior"]
     assert changed_inputs(None, now) == [] and changed_inputs({"prior": now["prior"]}, now) == []
+
+
+def test_cpu_run_experiments_run_beside_the_long_run_never_over_it():
+    """``--tag``: an experiment's folders and files are ``<name>_cpu_<tag>``; a tag that is not
+    a plain name (a path, a space) is refused by name before anything is written."""
+    from pdc.tools.cpu_run import RUNS, main, run_name
+    assert run_name(RUNS["train_oracle"]) == "tabletop_state_cpu"
+    assert run_name(RUNS["train_oracle"], "basis16") == "tabletop_state_cpu_basis16"
+    for bad in ("../x", "a b", "-x"):
+        with pytest.raises(SystemExit, match="--tag"):
+            run_name(RUNS["train_imitator"], bad)
+    with pytest.raises(SystemExit, match="--tag"):
+        main(["train_oracle", "--tag", "../../docs"])

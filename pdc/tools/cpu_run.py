@@ -37,6 +37,10 @@ pick-up rate, E_pos and the distances, per object too).
 
 Killed, it resumes from its newest checkpoint; finished, it only re-evaluates and rewrites the two
 files.
+
+``--tag NAME`` runs an experiment beside the long run, never over it: every folder and file above
+becomes ``<name>_cpu_<NAME>`` (a lever tried with its own ``--overrides`` file, for example
+100 oracle iterations in 16 basis directions: docs/prior.md, fourteenth session).
 """
 
 from __future__ import annotations
@@ -45,6 +49,7 @@ import argparse
 import csv
 import logging
 import os
+import re
 import shlex
 import sys
 from dataclasses import dataclass
@@ -233,21 +238,29 @@ def plot_run(spec: LongRun, rows: list[dict], out: Path, title: str) -> None:
     plt.close(fig)
 
 
+def run_name(spec: LongRun, tag: str = "") -> str:
+    """``<name>_cpu``, or ``<name>_cpu_<tag>`` for an experiment beside the long run."""
+    if tag and not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_-]*", tag):
+        raise SystemExit(f"cpu_run: --tag {tag!r}: use letters, digits, '_' and '-' only")
+    return f"{spec.name}_cpu" + (f"_{tag}" if tag else "")
+
+
 def run(stage: str, params: Path, overrides: Path, results_dir: Path = Path("docs/results"),
         img_dir: Path = Path("docs/img"), root: Path = Path("."),
-        command: str | None = None) -> dict:
-    """Train (or resume) the long run of ``stage``, evaluate its checkpoints, write the result
-    JSON and the curve; returns the result."""
+        command: str | None = None, tag: str = "") -> dict:
+    """Train (or resume) the long run of ``stage`` (or the experiment ``tag`` beside it),
+    evaluate its checkpoints, write the result JSON and the curve; returns the result."""
     if stage not in RUNS:
         raise SystemExit(f"cpu_run: no long run for stage '{stage}'; known: {', '.join(RUNS)}")
     spec = RUNS[stage]
+    name = run_name(spec, tag)
     base = load_params(params)
     extra = load_params(overrides)
     if stage not in base:
         raise SystemExit(f"{params}: no section '{stage}'")
     section = merge(base[stage], extra.get(stage, {}))
-    checkpoints = root / "checkpoints" / f"{spec.name}_cpu"
-    model_dir = root / "models" / f"{spec.name}_cpu"
+    checkpoints = root / "checkpoints" / name
+    model_dir = root / "models" / name
     metrics = spec.train(section, root, checkpoints, model_dir)
     seconds = training_seconds(checkpoints / "history.csv")
     rows = spec.curve(root, checkpoints)
@@ -268,8 +281,8 @@ def run(stage: str, params: Path, overrides: Path, results_dir: Path = Path("doc
         "command": command or f"python -m pdc.tools.cpu_run {stage}",
         "revision": git_revision(root), "training_revision": first_revision(checkpoints),
         "overrides": extra.get(stage, {}), "curve": rows}
-    write_json(results_dir / f"{spec.name}_cpu.json", result)
-    plot_run(spec, rows, img_dir / f"{spec.name}_cpu_run.png",
+    write_json(results_dir / f"{name}.json", result)
+    plot_run(spec, rows, img_dir / f"{name}_run.png",
              f"{stage} on the mini data, {result['samples']:,} samples, "
              f"{hours:.2f} h on {result['cores']} CPU cores")
     return result
@@ -281,11 +294,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("stage", choices=sorted(RUNS))
     parser.add_argument("--params", type=Path, default=Path("params.yaml"))
     parser.add_argument("--overrides", type=Path, default=Path("params-cpu.yaml"))
+    parser.add_argument("--tag", default="", help="an experiment beside the long run: "
+                        "folders and files <name>_cpu_<tag>")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(message)s")
     command = "python -m pdc.tools.cpu_run " + " ".join(shlex.quote(a) for a in
                                                         (argv if argv is not None else sys.argv[1:]))
-    r = run(args.stage, args.params, args.overrides, command=command)
+    r = run(args.stage, args.params, args.overrides, command=command, tag=args.tag)
     print(f"cpu_run {args.stage}: {r['samples']} samples in {r['hours']:.2f} h on {r['cores']} "
           f"cores: {r['metrics']}")
     return 0
