@@ -59,6 +59,12 @@ def hand_distance(hand_pos, pre_pos):
     return xp.mean(xp.linalg.vector_norm(hand_pos - pre_pos, axis=-1), axis=-1)
 
 
+def _mean_square(v):
+    """[N, 2] the mean over a hand's J joints of the squared norm of ``v`` [N, 2, J, 3]."""
+    xp = array_namespace(v)
+    return xp.mean(xp.sum(xp.square(v), axis=-1), axis=-1)
+
+
 def approach(ctx: dict, radius: float = 0.2):
     """Progress toward the pre-grasp, ``d_{t-1} - d_t`` (m per step), for each used hand still
     farther than ``radius``; before contact start only."""
@@ -73,7 +79,7 @@ def pregrasp(ctx: dict, radius: float = 0.2, w_pos: float = 0.5, w_rot: float = 
     ``w_pos exp(-k_pos e_p) + w_rot exp(-k_rot e_r)`` with ``e_p`` the mean squared joint
     position error (m^2) and ``e_r`` the mean squared joint rotation error (rad^2)."""
     xp = array_namespace(ctx["hand_pos"])
-    e_pos = xp.mean(xp.sum(xp.square(ctx["hand_pos"] - ctx["pre_pos"]), axis=-1), axis=-1)
+    e_pos = _mean_square(ctx["hand_pos"] - ctx["pre_pos"])
     angle = rot.quat_to_axis_angle(rot.quat_mul(ctx["pre_quat"],
                                                 rot.quat_conj(ctx["hand_quat"])))
     e_rot = xp.mean(xp.square(xp.linalg.vector_norm(angle, axis=-1)), axis=-1)  # [N, 2]
@@ -89,8 +95,8 @@ def hold(ctx: dict, radius: float = 0.2, k_pos: float = 100.0, k_vel: float = 10
     pre-grasp as much as one stopped there; this pays only the stop (the oracle found its
     pre-grasps and did not hold them until contact start: docs/prior.md)."""
     xp = array_namespace(ctx["hand_pos"])
-    e_pos = xp.mean(xp.sum(xp.square(ctx["hand_pos"] - ctx["pre_pos"]), axis=-1), axis=-1)
-    e_vel = xp.mean(xp.sum(xp.square(ctx["hand_vel"]), axis=-1), axis=-1)
+    e_pos = _mean_square(ctx["hand_pos"] - ctx["pre_pos"])
+    e_vel = _mean_square(ctx["hand_vel"])
     value = xp.exp(-k_pos * e_pos) * xp.exp(-k_vel * e_vel)
     near = ctx["hand_dist"] <= radius
     return _where(ctx["before"], mean_used(value * near, ctx["hand_used"]), 0.0)
