@@ -65,6 +65,13 @@ def _mean_square(v):
     return xp.mean(xp.sum(xp.square(v), axis=-1), axis=-1)
 
 
+def _near_before_start(ctx: dict, value, radius: float):
+    """[N]: a per-hand ``value`` [N, 2] averaged over the used hands within ``radius`` of their
+    pre-grasps, before contact start (0 otherwise): the shape of ``pregrasp`` and ``hold``."""
+    near = ctx["hand_dist"] <= radius
+    return _where(ctx["before"], mean_used(value * near, ctx["hand_used"]), 0.0)
+
+
 def approach(ctx: dict, radius: float = 0.2):
     """Progress toward the pre-grasp, ``d_{t-1} - d_t`` (m per step), for each used hand still
     farther than ``radius``; before contact start only."""
@@ -84,8 +91,7 @@ def pregrasp(ctx: dict, radius: float = 0.2, w_pos: float = 0.5, w_rot: float = 
                                                 rot.quat_conj(ctx["hand_quat"])))
     e_rot = xp.mean(xp.square(xp.linalg.vector_norm(angle, axis=-1)), axis=-1)  # [N, 2]
     value = w_pos * xp.exp(-k_pos * e_pos) + w_rot * xp.exp(-k_rot * e_rot)
-    near = ctx["hand_dist"] <= radius
-    return _where(ctx["before"], mean_used(value * near, ctx["hand_used"]), 0.0)
+    return _near_before_start(ctx, value, radius)
 
 
 def hold(ctx: dict, radius: float = 0.2, k_pos: float = 100.0, k_vel: float = 10.0):
@@ -97,9 +103,7 @@ def hold(ctx: dict, radius: float = 0.2, k_pos: float = 100.0, k_vel: float = 10
     xp = array_namespace(ctx["hand_pos"])
     e_pos = _mean_square(ctx["hand_pos"] - ctx["pre_pos"])
     e_vel = _mean_square(ctx["hand_vel"])
-    value = xp.exp(-k_pos * e_pos) * xp.exp(-k_vel * e_vel)
-    near = ctx["hand_dist"] <= radius
-    return _where(ctx["before"], mean_used(value * near, ctx["hand_used"]), 0.0)
+    return _near_before_start(ctx, xp.exp(-k_pos * e_pos) * xp.exp(-k_vel * e_vel), radius)
 
 
 def correct_touch(touch, hand_used):

@@ -1,11 +1,12 @@
 """Named reward and termination terms.
 
 A term is a pure function ``fn(ctx, **params) -> [N]`` of a context (a dict of batched arrays the
-env fills each step). A config maps each term's name to its weight and parameters (and optionally ``term``, the
-registry's function to use when the entry's name is not one, so one function can serve twice
-with different parameters: a coarse and a fine kernel of the same distance); ``combine``
-sums ``weight * fn(ctx, **params)`` and returns every weighted term, so each is logged. The
-terms and ``combine`` take NumPy arrays or torch tensors (the array API, docs/gpu_backend.md).
+env fills each step). A config maps each term's name to its weight and parameters, and
+optionally to ``term``, the registry's function to use when the entry's name is not one (so one
+function serves twice with different parameters: a coarse and a fine kernel of one distance);
+``combine`` sums ``weight * fn(ctx, **params)`` and returns every weighted term, so each is
+logged. The terms and ``combine`` take NumPy arrays or torch tensors (the array API,
+docs/gpu_backend.md).
 """
 
 from __future__ import annotations
