@@ -10,6 +10,7 @@ import math
 
 import mujoco
 import numpy as np
+import pytest
 import torch
 
 from pdc.models import MLPActorCritic
@@ -181,3 +182,23 @@ def test_resume_without_env_state_continues(tmp_path):
     row = again.learn()
     assert row["iteration"] == 3 and math.isfinite(row["loss/value"])
     assert make(SliderEnv, 3, tmp_path, "plain").learn()["iteration"] == 3  # nothing left
+
+
+def test_annealed_sigma_goes_linearly_and_is_logged(tmp_path):
+    import dataclasses
+    cfg = dataclasses.replace(PPO_CFG, action_sigma=0.3, action_sigma_final=0.1)
+    runner = make(SliderEnv, 4, tmp_path, "anneal", ppo_cfg=cfg, save_every=100)
+    runner.learn()
+    rows = read_history(tmp_path / "anneal" / "history.csv")
+    sigmas = [float(r["policy/action_sigma"]) for r in rows]
+    assert np.allclose(sigmas, [0.3, 0.25, 0.2, 0.15]), sigmas
+    assert torch.allclose(runner.ppo.model.action_std, torch.tensor([0.15]))
+    # a resumed run recomputes the std from the iteration, whatever the checkpoint held
+    again = make(SliderEnv, 8, tmp_path, "anneal", ppo_cfg=cfg, save_every=100)
+    assert again.iteration == 4
+    assert again.ppo.set_sigma_progress(again.iteration / 8) == pytest.approx(0.2)
+    # a fixed std logs no column and never moves
+    fixed = make(SliderEnv, 2, tmp_path, "fixed", save_every=100)
+    fixed.learn()
+    assert "policy/action_sigma" not in read_history(tmp_path / "fixed" / "history.csv")[0]
+    assert torch.allclose(fixed.ppo.model.action_std, torch.tensor([PPO_CFG.action_sigma]))

@@ -123,8 +123,16 @@ def test_cpu_run_trains_in_its_own_folders_and_writes_result_and_curve(mini_libr
     the curve, the result file with samples, hours, cores, command and revision; run again it
     resumes (no new samples) and rewrites the same figures."""
     import shutil
-    from pdc.tools.cpu_run import meets, merge, run
+    from pdc.tools.cpu_run import best_row, meets, merge, run
     target = {"success_rate": (">=", 0.95), "mpjpe_mm": ("<=", 40.0)}
+    rows = [{"iteration": 1, "samples": 8, "minutes": 1.0, "d": 0.3},
+            {"iteration": 2, "samples": 16, "minutes": 2.0, "d": 0.1},
+            {"iteration": 3, "samples": 24, "minutes": 3.0, "d": float("nan")},
+            {"iteration": 4, "samples": 32, "minutes": 4.0, "d": 0.2}]
+    assert best_row(rows, {"d": ("<=", 0.1)}) == {"iteration": 2, "samples": 16,
+                                                  "minutes": 2.0, "d": 0.1}
+    assert best_row(rows, {"d": (">=", 0.1)})["iteration"] == 1
+    assert best_row(rows, {"e": ("<=", 0.1)}) is None and best_row(rows, {}) is None
     assert meets({"success_rate": 0.95, "mpjpe_mm": 40.0}, target)
     assert not meets({"success_rate": 1.0, "mpjpe_mm": 41.0}, target)
     assert merge({"a": {"b": 1, "c": 2}, "d": 3}, {"a": {"c": 5}}) == {"a": {"b": 1, "c": 5},
@@ -149,6 +157,7 @@ def test_cpu_run_trains_in_its_own_folders_and_writes_result_and_curve(mini_libr
     assert r["target_reached_at"] == (None if not reached else
                                       {k: reached[0][k] for k in ("iteration", "samples",
                                                                   "minutes")})
+    assert r["best"]["success_rate"] == max(c["success_rate"] for c in r["curve"])
     saved = json.loads((root / "docs/results/phc_x_cpu.json").read_text())
     assert saved["metrics"]["success_rate"] == r["metrics"]["success_rate"]
     assert 0 < r["curve"][0]["minutes"] <= r["curve"][1]["minutes"]

@@ -29,6 +29,10 @@ class PPOConfig:
                                     # value loss that grows with the returns then no longer
                                     # scales the policy's step down; docs/rl.md)
     action_sigma: float = 0.05      # fixed Gaussian action std (paper PHC-X: 0.05)
+    action_sigma_final: float = 0.0  # 0: the std stays action_sigma; > 0: it goes linearly
+                                    # from action_sigma at iteration 0 to this at the run's
+                                    # last iteration (set before each rollout, so a resumed
+                                    # run continues the schedule; docs/rl.md)
     noise_correlation: float = 0.0  # 0: white exploration noise (PPO's); beta in (0, 1): each
                                     # env's noise is AR(1), eps_t = beta eps_t-1 +
                                     # sqrt(1 - beta^2) xi_t (still N(0, 1) per step, the

@@ -263,6 +263,18 @@ class PPO:
         log_probs = gaussian_log_prob(mb["actions"], mean, self.model.action_std)
         return log_probs, self.model.value(mb["obs"], mb.get("critic_obs"))
 
+    @torch.no_grad()
+    def set_sigma_progress(self, progress: float) -> float:
+        """The exploration std at ``progress`` (iteration / iterations) of the run: fixed, or
+        linear from ``action_sigma`` to ``action_sigma_final`` when that is > 0; returns it."""
+        cfg = self.cfg
+        if cfg.action_sigma_final <= 0:
+            return float(self.model.action_std.mean())
+        p = min(max(float(progress), 0.0), 1.0)
+        sigma = cfg.action_sigma + (cfg.action_sigma_final - cfg.action_sigma) * p
+        self.model.action_std.fill_(sigma)
+        return sigma
+
     @property
     def lr(self) -> float:
         return float(self.optimizer.param_groups[0]["lr"])

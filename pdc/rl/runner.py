@@ -21,6 +21,7 @@ Logs per logged iteration (TensorBoard tag / CSV column):
                                info["episode_metrics"][name] ([N] values of the rows that ended
                                at this step; NaN entries are left out)
   perf/steps_per_s, perf/collect_s, perf/update_s
+  policy/action_sigma          the exploration std, where ``action_sigma_final`` anneals it
 
 Under torch.distributed (``pdc.rl.distributed``) every rank runs this loop on its own envs:
 ``samples`` counts every rank's steps; the logged statistics pool every rank's sums and counts
@@ -147,6 +148,7 @@ class Runner:
         try:
             while self.iteration < cfg.iterations:
                 t0 = time.perf_counter()
+                sigma = self.ppo.set_sigma_progress(self.iteration / cfg.iterations)
                 stats = self.collect()
                 t1 = time.perf_counter()
                 with intra_op_threads(cfg.update_threads):
@@ -162,6 +164,8 @@ class Runner:
                        **{f"loss/{k}": v for k, v in losses.items()}, **flags,
                        "perf/steps_per_s": steps / max(t2 - t0, 1e-9),
                        "perf/collect_s": t1 - t0, "perf/update_s": t2 - t1}
+                if self.ppo.cfg.action_sigma_final > 0:  # the annealed std (the column only
+                    row["policy/action_sigma"] = sigma   # where it moves)
                 last = self.iteration == cfg.iterations
                 if self.iteration % cfg.log_every == 0 or last:
                     self.log(writer, history, row)

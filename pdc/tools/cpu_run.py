@@ -23,7 +23,8 @@ Then every kept checkpoint is evaluated (the stage's own evaluation), and two fi
                                    oracle: median pre-grasp distance at contact start <= 0.10
                                    m and a pick-up rate above 0, on the training objects;
                                    visual policy: that median at most half the untrained
-                                   policy's)
+                                   policy's), and the checkpoint best by the target's first
+                                   figure (``best``: the final policy is the last one)
     docs/img/<name>_cpu_run.png    the stage's figures against samples and against wall-clock
                                    (imitator: success, E_mpjpe; tabletop: the pre-grasp
                                    distance, pick-up and success rates)
@@ -208,6 +209,20 @@ def meets(row: dict, target: dict[str, tuple[str, float]]) -> bool:
     return all(row.get(k) is not None and _OPS[op](row[k], v) for k, (op, v) in target.items())
 
 
+def best_row(rows: list[dict], target: dict[str, tuple[str, float]]) -> dict | None:
+    """The checkpoint best by the target's first figure (lowest for a "<=" bound, highest
+    for ">="), with its iteration, samples and minutes; None where no row has that figure."""
+    if not target:
+        return None
+    key, (op, _) = next(iter(target.items()))
+    found = [r for r in rows if isinstance(r.get(key), (int, float)) and r[key] == r[key]]
+    if not found:
+        return None
+    pick = min if op in ("<=", "<") else max
+    r = pick(found, key=lambda row: row[key])
+    return {k: r[k] for k in ("iteration", "samples", "minutes", key) if k in r}
+
+
 def first_revision(checkpoints: Path) -> str:
     """The git revision the run started at (its oldest kept checkpoint's config)."""
     from pdc.rl.checkpoint import list_checkpoints, load_checkpoint
@@ -278,6 +293,7 @@ def run(stage: str, params: Path, overrides: Path, results_dir: Path = Path("doc
         "target": {k: f"{op} {v:g}" for k, (op, v) in target.items()},
         "target_reached_at": next(({k: r[k] for k in ("iteration", "samples", "minutes")}
                                    for r in rows if meets(r, target)), None),
+        "best": best_row(rows, target),
         "command": command or f"python -m pdc.tools.cpu_run {stage}",
         "revision": git_revision(root), "training_revision": first_revision(checkpoints),
         "overrides": extra.get(stage, {}), "curve": rows}
