@@ -20,6 +20,7 @@ from pdc.config import from_dict
 from pdc.data.motionlib import MotionLibrary
 from pdc.envs.latent import LatentActions, split_imitation_obs
 from pdc.eval.headline import prior_headline, rounded
+from pdc.eval.imitation import evaluate_imitation
 from pdc.rl.dagger import DaggerCollector
 from pdc.train.imitator import (CheckpointMismatch, TrainImitatorConfig, make_env, make_policy,
                                 save_model)
@@ -63,7 +64,7 @@ def _section(iterations: int, save_every: int, **over) -> dict:
                    "save_every": save_every, "keep_checkpoints": 2, "progress": False},
         "loss": {"kl_anneal_iterations": 4},
         "standing": {"num_steps": 30},
-        "authority": {"rollouts": 4, "total_steps": 40, "basis": 3},
+        "authority": {"rollouts": 4, "total_steps": 40, "basis": 3, "held": True},
     }
     section.update(over)
     return section
@@ -188,6 +189,9 @@ def test_stage_writes_model_metrics_and_standing_figures(teacher, mini_library, 
         assert 0.0 <= a["upright_frac"] <= 1.0 and a["action_change_per_z"] > 0
     headline = json.loads((tmp_path / "metrics.json").read_text())  # in the task's action space
     assert m["authority"]["basis"]["dims"] == 3
+    for figures in (m["authority"]["held"], m["authority"]["basis"]["held"]):  # z held 1 s
+        assert set(figures) == {"s0.36", "s1"}
+        assert min(figures["s1"]["wrist_spread_m"].values()) > 0
     task = m["authority"]["basis"]["s1"]
     assert (headline["wrist"], headline["upright"]) == rounded(
         (min(task["wrist_spread_m"].values()), task["upright_frac"]))
@@ -331,14 +335,19 @@ def test_cpu_run_prior_distils_from_the_imitators_long_run(teacher, mini_library
 def test_device_resident_dagger_trains_as_the_host_path(teacher, mini_library, tmp_path):
     """``distill_prior.device_resident`` (issue 20): DAgger with the env's step math, the
     teacher and the student on the simulator's device; on the C backend (CPU tensors) the host
-    run's student, and the env hands the evaluation back to the host."""
-    params = {}
+    run's student. The student's evaluation (and the residuals it records) runs on the device
+    too and gives the host figures; then the env hands back to the host."""
+    from pdc.envs.residual_basis import ResidualRecorder
+    params, evals = {}, {}
     for resident in (False, True):
         cfg = from_dict(DistillPriorConfig, _section(3, 100, device_resident=resident))
         trainer, _ = build_trainer(cfg, _paths(tmp_path / str(resident), teacher, mini_library))
         assert trainer.env.device_resident is resident
         trainer.learn(None, None)
         params[resident] = [p.detach().clone() for p in trainer.model.parameters()]
+        trainer.model.eval()
+        recorder = ResidualRecorder(trainer.model)
+        evals[resident] = (evaluate_imitation(trainer.env, recorder), recorder.deltas())
         if resident:
             trainer.env.set_device_resident(False)
             obs, reward, *_ = trainer.env.step(torch.zeros(8, trainer.env.act_dim))
@@ -347,6 +356,14 @@ def test_device_resident_dagger_trains_as_the_host_path(teacher, mini_library, t
         trainer.env.sim.close()
     for a, b in zip(params[True], params[False]):
         torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-6)
+    (host_eval, host_deltas), (dev_eval, dev_deltas) = evals[False], evals[True]
+    assert [r["success"] for r in dev_eval["per_clip"]] == \
+        [r["success"] for r in host_eval["per_clip"]]
+    assert [r["frames"] for r in dev_eval["per_clip"]] == \
+        [r["frames"] for r in host_eval["per_clip"]]
+    for key in ("mpjpe_mm", "g_mpjpe_mm", "vel_mm_per_frame"):
+        assert dev_eval["summary"][key] == pytest.approx(host_eval["summary"][key], rel=1e-4)
+    np.testing.assert_allclose(dev_deltas, host_deltas, rtol=1e-4, atol=1e-5)
     fresh, _ = build_trainer(from_dict(DistillPriorConfig, _section(3, 100)),
                              _paths(tmp_path / "fresh", teacher, mini_library))
     fresh.env.sim.close()  # 3 iterations changed the student: the comparison means something

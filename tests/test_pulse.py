@@ -238,6 +238,14 @@ def test_rollout_authority_spreads_the_wrists_with_the_latent_scale(mini_library
         assert 0 < low["wrist_spread_m"][side] < high["wrist_spread_m"][side]
     assert low["action_change_per_z"] > 0 and high["action_change_per_z"] > 0
     assert all(0.0 <= out[k]["upright_frac"] <= 1.0 for k in ("s0", "s0.36", "s3"))
+    # held: one draw per copy for the whole exploration, a command rather than noise; its
+    # first step is the fresh run's (same generator), the rest differ
+    held = rollout_authority(LatentActions(_model(), action_scale=0.2),
+                             MotionLibrary.load(mini_library), sigmas=(0.36, 3.0),
+                             rollouts=4, starts=1, explore_steps=10, total_steps=20, held=True)
+    for side in ("L", "R"):
+        assert 0 < held["s0.36"]["wrist_spread_m"][side] < held["s3"]["wrist_spread_m"][side]
+    assert held["s3"]["wrist_spread_m"] != high["wrist_spread_m"]
     with pytest.raises(ValueError, match="explore_steps"):
         rollout_authority(LatentActions(_model()), MotionLibrary.load(mini_library),
                           explore_steps=40, total_steps=20)

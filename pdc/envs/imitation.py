@@ -149,6 +149,13 @@ class ImitationEnv(DeviceArrays):
         """[N, 52, 3] reference body positions at the current step, world."""
         return self._ref["body_pos"][self._frame()]
 
+    def body_positions(self):
+        """(simulated, reference) body positions [N, 52, 3] at the current step, world, in
+        the task's array kind (device tensors when ``device_resident``): the evaluation's
+        per-frame error without a host copy of the state."""
+        sim = self._state().body_pos
+        return sim, self._task_ref_at(self._frame())["body_pos"]
+
     def at_clip_end(self) -> np.ndarray:
         """[N] bool: the reference has reached its clip's last frame."""
         last = self.lib.clip_start[self.clip] + self.lib.clip_length[self.clip] - 1

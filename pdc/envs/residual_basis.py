@@ -70,11 +70,12 @@ class ResidualRecorder:
         proprio, goal = split_imitation_obs(obs)
         prior = self.model.prior_dist(proprio)
         q = self.model.encode(proprio, goal, prior)
-        self.steps.append((q.mean - prior.mean).double().cpu().numpy())
+        self.steps.append((q.mean - prior.mean).double())  # on the model's device
         return self.model.decode(proprio, q.mean)
 
     def deltas(self) -> np.ndarray:
-        return np.concatenate(self.steps)
+        """[steps x N, latent_dim] float64 on the host (one copy for the whole rollout)."""
+        return torch.cat(self.steps).cpu().numpy()
 
 
 def save(prior: Path, deltas: np.ndarray, clips: int) -> dict:

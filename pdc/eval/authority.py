@@ -14,10 +14,12 @@ the spread of each wrist's position at the end of the exploration (the RMS dista
 rollouts from their mean position, per start, averaged over starts: how far a task policy
 exploring at s moves a hand), the share of rollouts whose head never dropped below
 ``fall_head_height`` in the 5 s, and the mean |action change| per unit of z (the decoder's
-gain, action units).
+gain, action units). ``held``: one z_task ~ N(0, s^2) per rollout, held for the whole
+exploration: what a task policy's command (its mean, smooth in time) can do, where fresh draws
+average out in the PD loop.
 
     python -m pdc.eval.authority --prior models/pulse_x [--motions F --envs 16 --seed 0]
-        [--rollouts 8 --starts 2 --sigmas 0.36 1]
+        [--rollouts 8 --starts 2 --sigmas 0.36 1 --basis 16 --held]
 """
 
 from __future__ import annotations
@@ -55,6 +57,7 @@ class AuthorityConfig:
     fall_head_height: float = 0.9  # m
     min_head_height: float = 1.3  # m: a start's head above this
     basis: int = 0  # >0: measured again with that many residual-basis directions as the action
+    held: bool = False  # also with one z_task per rollout held for the exploration (``held``)
 
 
 def standing_proprio(lib: MotionLibrary, num_envs: int, min_head_height: float = 1.3
@@ -102,10 +105,11 @@ def rollout_authority(latent: LatentActions, lib: MotionLibrary, sigmas=(0.36, 1
                       rollouts: int = 8, starts: int = 2, explore_steps: int = 30,
                       total_steps: int = 150, fall_head_height: float = 0.9,
                       min_head_height: float = 1.3, seed: int = 0,
-                      num_threads: int = 1) -> dict:
+                      num_threads: int = 1, held: bool = False) -> dict:
     """The closed-loop figures of the module docstring, for each latent scale in ``sigmas``:
     {"s<sigma>": {"wrist_spread_m": {"L", "R"}, "upright_frac", "action_change_per_z"}}, with
-    ``starts`` standing starts x ``rollouts`` envs."""
+    ``starts`` standing starts x ``rollouts`` envs. ``held``: one z_task per rollout, held
+    for the whole exploration (a task policy's command, not its per-step noise)."""
     if explore_steps > total_steps:
         raise ValueError(f"explore_steps {explore_steps} > total_steps {total_steps}")
     n = starts * rollouts
@@ -123,10 +127,15 @@ def rollout_authority(latent: LatentActions, lib: MotionLibrary, sigmas=(0.36, 1
             state = sim.state()
             up = np.ones(n, dtype=bool)
             gains, wrists = [], {}
+            drawn = sigma * torch.randn((n, latent.latent_dim), generator=g)
             for t in range(total_steps):
                 proprio = proprioception_of(state)
-                z = (sigma * torch.randn((n, latent.latent_dim), generator=g)
-                     if t < explore_steps else torch.zeros(n, latent.latent_dim))
+                if t >= explore_steps:
+                    z = torch.zeros(n, latent.latent_dim)
+                elif held or t == 0:
+                    z = drawn
+                else:
+                    z = sigma * torch.randn((n, latent.latent_dim), generator=g)
                 actions = latent.actions(proprio, z)
                 if t < explore_steps and sigma > 0:
                     base = latent.actions(proprio, torch.zeros_like(z))
@@ -160,6 +169,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--sigmas", type=float, nargs="+", default=[0.36, 1.0])
     p.add_argument("--basis", type=int, default=0, help="act in the first K directions of "
                    "the prior's residual basis (pdc.envs.residual_basis); 0: the raw latent")
+    p.add_argument("--held", action="store_true", help="closed loop: one z_task per rollout "
+                   "held for the exploration (closed_loop_held) besides the fresh draws")
     args = p.parse_args(argv)
     lib = MotionLibrary.load(args.motions)
     latent = LatentActions.load(args.prior, basis=args.basis)
@@ -167,6 +178,9 @@ def main(argv: list[str] | None = None) -> int:
     out = action_authority(latent, proprio, half_range, seed=args.seed)
     out["closed_loop"] = rollout_authority(latent, lib, args.sigmas, args.rollouts,
                                            args.starts, seed=args.seed)
+    if args.held:
+        out["closed_loop_held"] = rollout_authority(latent, lib, args.sigmas, args.rollouts,
+                                                    args.starts, seed=args.seed, held=True)
     print(json.dumps(out))
     return 0
 

@@ -14,8 +14,16 @@ from typing import Callable
 
 import numpy as np
 import torch
+from array_api_compat import array_namespace
+
+from pdc.envs.arrays import host
 
 FAIL_DISTANCE = 0.5  # m, mean over bodies
+
+
+def _copy(x):
+    """A copy the next step cannot overwrite (a state may wrap the simulator's buffers)."""
+    return x.clone() if torch.is_tensor(x) else np.array(x)
 
 
 def clip_errors(sim_pos: np.ndarray, ref_pos: np.ndarray) -> dict[str, float]:
@@ -35,7 +43,12 @@ def clip_errors(sim_pos: np.ndarray, ref_pos: np.ndarray) -> dict[str, float]:
 def evaluate_imitation(env, policy: Callable[[torch.Tensor], torch.Tensor]) -> dict:
     """Run every clip of ``env.lib`` once from frame 0 with ``policy`` (obs -> actions, no
     noise); the env's own early termination is ignored (PHC's evaluation). Returns summary
-    metrics and a per-clip list."""
+    metrics and a per-clip list.
+
+    The body positions are read in the env's array kind (``env.body_positions()``: device
+    tensors for a ``device_resident`` env) and kept there for the whole group of clips; each
+    step brings only the per-env error to the host (the fail check), and each group's
+    trajectories come over once at its end."""
     lib, num = env.lib, env.num_envs
     auto_reset = env.auto_reset
     env.auto_reset = False
@@ -46,27 +59,33 @@ def evaluate_imitation(env, policy: Callable[[torch.Tensor], torch.Tensor]) -> d
             clips = np.concatenate([group, np.full(num - len(group), group[0])])
             env.reset_to(np.arange(num), clips, np.zeros(num, dtype=np.int64))
             obs = env.observe()
-            sim_traj = [[env.sim.state().body_pos[i]] for i in range(len(group))]
-            ref_traj = [[env.reference_body_pos()[i]] for i in range(len(group))]
+            pos, ref = env.body_positions()
+            sim_traj, ref_traj = [_copy(pos)], [_copy(ref)]
+            frames = np.ones(len(group), dtype=np.int64)  # the frames each clip recorded
             active = np.ones(len(group), dtype=bool)
             failed = np.zeros(len(group), dtype=bool)
             while active.any():
                 with torch.no_grad():
                     actions = policy(obs)
                 obs, _, _, truncated, _ = env.step(actions)
-                pos, ref = env.sim.state().body_pos, env.reference_body_pos()
-                err = np.linalg.norm(pos - ref, axis=-1).mean(axis=-1)
+                pos, ref = env.body_positions()
+                xp = array_namespace(pos, ref)
+                err = host(xp.mean(xp.linalg.vector_norm(pos - ref, axis=-1), axis=-1))
+                sim_traj.append(_copy(pos))
+                ref_traj.append(_copy(ref))
+                frames[active] += 1
+                end = env.at_clip_end()
                 for i in np.flatnonzero(active):
-                    sim_traj[i].append(pos[i])
-                    ref_traj[i].append(ref[i])
                     if err[i] > FAIL_DISTANCE:
                         failed[i], active[i] = True, False
-                    elif env.at_clip_end()[i]:
+                    elif end[i]:
                         active[i] = False
+            sim_all = host(array_namespace(pos).stack(sim_traj)).astype(np.float64)
+            ref_all = host(array_namespace(ref).stack(ref_traj)).astype(np.float64)
             for i, clip in enumerate(group):
                 row = {"clip": str(lib.clip_names[clip]), "success": not failed[i],
-                       "frames": len(sim_traj[i])}
-                row.update(clip_errors(np.array(sim_traj[i]), np.array(ref_traj[i])))
+                       "frames": int(frames[i])}
+                row.update(clip_errors(sim_all[:frames[i], i], ref_all[:frames[i], i]))
                 per_clip.append(row)
     finally:
         env.auto_reset = auto_reset

@@ -384,30 +384,38 @@ def distill_prior(cfg: DistillPriorConfig, paths: PriorPaths) -> dict | None:
         return None
 
     model.eval()
-    if env.device_resident:  # the evaluation's recorders and rollouts are host code
-        env.set_device_resident(False)
-        model.cpu()
-        teacher.policy.cpu()
     trainer.restore_reference()  # evaluate on the library, from the reference, PHC's termination
     env.cfg = dataclasses.replace(env.cfg, reset_pose_noise=0.0,
                                   termination_distance=resolved["teacher_termination_distance"])
     recorder = residual_basis.ResidualRecorder(model)  # the student, recording its residuals
-    student = evaluate_imitation(env, recorder)
+    student = evaluate_imitation(env, recorder)  # on the env's device (device_resident: there)
     teacher_eval = evaluate_imitation(env, teacher.action_mean)
+    if env.device_resident:  # the standing and authority checks build their own host sims
+        env.set_device_resident(False)
+        model.cpu()
+        teacher.policy.cpu()
     save_pulse(paths.model_dir, model, resolved)
     basis = residual_basis.save(paths.model_dir, recorder.deltas(), student["summary"]["clips"])
     latent = LatentActions.load(paths.model_dir)  # the saved artifact, as downstream tasks see it
     standing = standing_comparison(env, latent, library, cfg.standing,
                                    torch.Generator().manual_seed(cfg.seed))
     a = cfg.authority
-    authority = rollout_authority(latent, library, a.sigmas, a.rollouts, a.starts,
-                                  a.explore_steps, a.total_steps, a.fall_head_height,
-                                  a.min_head_height, seed=cfg.seed)
+
+    def measure(actions: LatentActions) -> dict:
+        figures = rollout_authority(actions, library, a.sigmas, a.rollouts, a.starts,
+                                    a.explore_steps, a.total_steps, a.fall_head_height,
+                                    a.min_head_height, seed=cfg.seed)
+        if a.held:  # one z_task per rollout held for the second: a command, not noise
+            figures["held"] = {k: v for k, v in rollout_authority(
+                actions, library, a.sigmas, a.rollouts, a.starts, a.explore_steps,
+                a.total_steps, a.fall_head_height, a.min_head_height, seed=cfg.seed,
+                held=True).items() if k.startswith("s")}
+        return figures
+
+    authority = measure(latent)
     if a.basis:  # in the task policy's residual-basis action space (pdc.envs.residual_basis)
         in_basis = LatentActions.load(paths.model_dir, basis=min(a.basis, model.latent_dim))
-        authority["basis"] = {"dims": in_basis.latent_dim, **rollout_authority(
-            in_basis, library, a.sigmas, a.rollouts, a.starts, a.explore_steps, a.total_steps,
-            a.fall_head_height, a.min_head_height, seed=cfg.seed)}
+        authority["basis"] = {"dims": in_basis.latent_dim, **measure(in_basis)}
     s, t = student["summary"], teacher_eval["summary"]
     metrics = {**s, "teacher": t, **imitation_gaps(s, t), "standing": standing,
                "authority": authority,
