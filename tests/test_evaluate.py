@@ -498,10 +498,12 @@ def test_stage_writes_every_declared_metrics_file_and_the_report(tmp_path):
 
 
 def test_model_folders_leave_out_the_long_runs(tmp_path):
-    """A local ``pdc.tools.cpu_run`` folder (models/tabletop_state_cpu) is not a pipeline
-    output: ``evaluate`` must not pick it up beside models/tabletop_state."""
+    """A local ``pdc.tools.cpu_run`` folder (models/tabletop_state_cpu, or an experiment's
+    models/tabletop_state_cpu_basis16) is not a pipeline output: ``evaluate`` must not pick it
+    up beside models/tabletop_state."""
     from pdc.eval.registry import model_folders
-    for name in ("tabletop_state", "tabletop_state_cpu", "tabletop_stereo", "tabletop_empty"):
+    for name in ("tabletop_state", "tabletop_state_cpu", "tabletop_state_cpu_basis16",
+                 "tabletop_stereo", "tabletop_empty"):
         (tmp_path / name).mkdir()
         if name != "tabletop_empty":
             (tmp_path / name / "policy.pt").write_bytes(b"")

@@ -89,7 +89,9 @@ LONG_RUN_SUFFIX = "_cpu"  # pdc.tools.cpu_run's folders (models/<stage>_cpu): no
 
 def model_folders(root: Path, pattern: str, weights: str = "policy.pt") -> list[Path]:
     """Folders ``root/<pattern>`` that hold ``weights``, sorted by name; the long runs'
-    ``<name>_cpu`` folders (``pdc.tools.cpu_run``, git-ignored, not DVC outputs) are left out,
-    so a local long run does not change what the pipeline's ``evaluate`` reports."""
+    ``<name>_cpu`` folders and their experiments' ``<name>_cpu_<tag>`` (``pdc.tools.cpu_run``,
+    git-ignored, not DVC outputs) are left out, so a local long run does not change what the
+    pipeline's ``evaluate`` reports."""
     return sorted(p for p in Path(root).glob(pattern)
-                  if (p / weights).is_file() and not p.name.endswith(LONG_RUN_SUFFIX))
+                  if (p / weights).is_file() and not p.name.endswith(LONG_RUN_SUFFIX)
+                  and LONG_RUN_SUFFIX + "_" not in p.name)
