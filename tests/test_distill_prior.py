@@ -21,7 +21,7 @@ from pdc.data.motionlib import MotionLibrary
 from pdc.envs.latent import LatentActions, split_imitation_obs
 from pdc.eval.headline import prior_headline, rounded
 from pdc.eval.imitation import evaluate_imitation
-from pdc.rl.dagger import DaggerCollector
+from pdc.rl.dagger import DaggerCollector, DaggerConfig
 from pdc.train.imitator import (CheckpointMismatch, TrainImitatorConfig, make_env, make_policy,
                                 save_model)
 from pdc.train.prior import (DistillPriorConfig, PriorPaths, build_trainer, distill_prior,
@@ -109,6 +109,28 @@ def test_distillation_reduces_the_reconstruction_loss(teacher, mini_library, tmp
     assert trainer.iteration == 8 and trainer.samples == 8 * 16 * 8
     assert mse() < 0.3 * before
     trainer.env.sim.close()
+
+
+def test_annealed_dagger_lr_goes_linearly_and_is_logged(teacher, mini_library, tmp_path):
+    """``dagger.lr_final`` > 0: the lr goes linearly from ``dagger.lr`` to it by the last
+    iteration, set from the iteration before each update (a resume continues the schedule),
+    and the history logs it; at 0 the lr stays and no column is written."""
+    section = _section(4, 100)
+    section["dagger"].update(lr=1e-3, lr_final=2e-4)
+    trainer, _ = build_trainer(from_dict(DistillPriorConfig, section),
+                               _paths(tmp_path / "anneal", teacher, mini_library))
+    trainer.learn(None, tmp_path / "anneal" / "history.csv")
+    trainer.env.sim.close()
+    with open(tmp_path / "anneal" / "history.csv", newline="") as f:
+        lrs = [float(r["loss/lr"]) for r in csv.DictReader(f)]
+    np.testing.assert_allclose(lrs, [1e-3, 8e-4, 6e-4, 4e-4])
+    fixed, _ = build_trainer(from_dict(DistillPriorConfig, _section(1, 100)),
+                             _paths(tmp_path / "fixed", teacher, mini_library))
+    fixed.learn(None, tmp_path / "fixed" / "history.csv")
+    fixed.env.sim.close()
+    with open(tmp_path / "fixed" / "history.csv", newline="") as f:
+        assert "loss/lr" not in next(csv.DictReader(f))
+    assert fixed.optimizer.param_groups[0]["lr"] == DaggerConfig().lr
 
 
 def test_resume_continues_the_run_and_refuses_another_model(teacher, mini_library, tmp_path):

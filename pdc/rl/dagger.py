@@ -38,6 +38,7 @@ class DaggerConfig:
     epochs: int = 4  # passes over each rollout
     minibatches: int = 4  # per epoch, split over envs (whole [T] sequences)
     lr: float = 5e-4  # Adam (PULSE's)
+    lr_final: float = 0.0  # 0: the lr stays; > 0: linear from lr to this by the last iteration
     max_grad_norm: float = 1.0  # global grad-norm clip (<= 0: off)
     save_every: int = 10  # checkpoint every K iterations, and after the last
     keep_checkpoints: int = 2

@@ -220,6 +220,10 @@ class PriorTrainer:
                 lc = self.cfg.loss
                 kl_weight = linear_schedule(lc.kl_weight_start, lc.kl_weight_end,
                                             lc.kl_anneal_iterations, self.iteration)
+                if d.lr_final > 0:  # annealed: set from the iteration (a resume continues it)
+                    for group in self.optimizer.param_groups:
+                        group["lr"] = linear_schedule(d.lr, d.lr_final, d.iterations,
+                                                      self.iteration)
                 t0 = time.perf_counter()
                 if self.reference is not None:
                     self.perturb_reference()
@@ -234,6 +238,8 @@ class PriorTrainer:
                 row = {"iteration": self.iteration, "samples": self.samples, **stats, **losses,
                        "loss/kl_weight": kl_weight, "perf/steps_per_s": steps / (t2 - t0),
                        "perf/collect_s": t1 - t0, "perf/update_s": t2 - t1}
+                if d.lr_final > 0:  # the column only where the lr moves
+                    row["loss/lr"] = self.optimizer.param_groups[0]["lr"]
                 _log_row(writer, history, row, self.iteration)
                 bar.set_postfix(mse=f"{row['dagger/action_mse']:.3g}",
                                 len=f"{row['episode/length']:.3g}")
@@ -409,7 +415,7 @@ def distill_prior(cfg: DistillPriorConfig, paths: PriorPaths) -> dict | None:
             figures["held"] = {k: v for k, v in rollout_authority(
                 actions, library, a.sigmas, a.rollouts, a.starts, a.explore_steps,
                 a.total_steps, a.fall_head_height, a.min_head_height, seed=cfg.seed,
-                held=True).items() if k.startswith("s")}
+                held=True).items() if k in {f"s{sigma:g}" for sigma in a.sigmas}}
         return figures
 
     authority = measure(latent)
