@@ -125,11 +125,13 @@ distill_prior:
     residual_encoder: true
     encoder_log_sigma_init: 0.0   # -3 with reference_noise (docs/prior.md)
   dagger:
-    iterations: 120
-    horizon: 32
-    epochs: 4
+    iterations: 200           # 102k samples, about 4 minutes on 2 cores (docs/prior.md, fifteenth
+    horizon: 32               # session: 120 at a constant lr left E_mpjpe 22.8-25.8 mm above
+    epochs: 4                 # the teacher's over seeds; 200 with the lr annealed: 10-14 mm)
     minibatches: 4
     lr: 0.0005
+    lr_final: 0.00005         # the lr linearly 5e-4 -> 5e-5 by the last iteration (constant, the
+                              # student's success swung 0-0.22 between checkpoints)
     max_grad_norm: 1.0
     save_every: 10
     keep_checkpoints: 2
@@ -153,6 +155,7 @@ distill_prior:
     total_steps: 150
     fall_head_height: 0.9
     basis: 8                # and in the residual basis' 8 directions (the oracle's actions)
+    held: true              # and with one z per rollout held for the second (a command)
     min_head_height: 1.3
 
 synth_kitchens:
