@@ -60,6 +60,11 @@ class AuthorityConfig:
     held: bool = False  # also with one z_task per rollout held for the exploration (``held``)
 
 
+def scale_key(sigma: float) -> str:
+    """The key of one latent scale's figures in ``rollout_authority``'s result: ``s<sigma>``."""
+    return f"s{sigma:g}"
+
+
 def standing_proprio(lib: MotionLibrary, num_envs: int, min_head_height: float = 1.3
                      ) -> tuple[torch.Tensor, np.ndarray]:
     """Proprioception [N, 868] of the humanoid put in the first frames of standing clips, and
@@ -149,7 +154,7 @@ def rollout_authority(latent: LatentActions, lib: MotionLibrary, sigmas=(0.36, 1
             spread = {side: float(np.mean([
                 np.sqrt(((p[group == k] - p[group == k].mean(axis=0)) ** 2).sum(-1).mean())
                 for k in range(starts)])) for side, p in wrists.items()}
-            out[f"s{sigma:g}"] = {"wrist_spread_m": spread, "upright_frac": float(up.mean()),
+            out[scale_key(sigma)] = {"wrist_spread_m": spread, "upright_frac": float(up.mean()),
                                   "action_change_per_z": float(np.mean(gains)) if gains
                                   else 0.0}
     finally:

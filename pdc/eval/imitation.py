@@ -21,11 +21,6 @@ from pdc.envs.arrays import host
 FAIL_DISTANCE = 0.5  # m, mean over bodies
 
 
-def _copy(x):
-    """A copy the next step cannot overwrite (a state may wrap the simulator's buffers)."""
-    return x.clone() if torch.is_tensor(x) else np.array(x)
-
-
 def clip_errors(sim_pos: np.ndarray, ref_pos: np.ndarray) -> dict[str, float]:
     """Errors of one clip from body positions sim_pos, ref_pos [T, B, 3] (world, metres)."""
     out = {"g_mpjpe_mm": 1000 * float(np.linalg.norm(sim_pos - ref_pos, axis=-1).mean()),
@@ -60,7 +55,7 @@ def evaluate_imitation(env, policy: Callable[[torch.Tensor], torch.Tensor]) -> d
             env.reset_to(np.arange(num), clips, np.zeros(num, dtype=np.int64))
             obs = env.observe()
             pos, ref = env.body_positions()
-            sim_traj, ref_traj = [_copy(pos)], [_copy(ref)]
+            sim_traj, ref_traj = [pos], [ref]  # state() and torch_state() are fresh copies
             frames = np.ones(len(group), dtype=np.int64)  # the frames each clip recorded
             active = np.ones(len(group), dtype=bool)
             failed = np.zeros(len(group), dtype=bool)
@@ -71,8 +66,8 @@ def evaluate_imitation(env, policy: Callable[[torch.Tensor], torch.Tensor]) -> d
                 pos, ref = env.body_positions()
                 xp = array_namespace(pos, ref)
                 err = host(xp.mean(xp.linalg.vector_norm(pos - ref, axis=-1), axis=-1))
-                sim_traj.append(_copy(pos))
-                ref_traj.append(_copy(ref))
+                sim_traj.append(pos)
+                ref_traj.append(ref)
                 frames[active] += 1
                 end = env.at_clip_end()
                 for i in np.flatnonzero(active):

@@ -22,6 +22,7 @@ the shared checkpoint, evaluates and writes the outputs; every rank resumes (its
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import logging
 import math
@@ -40,7 +41,7 @@ from pdc.envs.reference_noise import (ReferenceFK, arm_dofs, perturbed_reference
 from pdc.envs.arrays import as_tensor
 from pdc.envs.latent import LatentActions, split_imitation_obs
 from pdc.envs import residual_basis
-from pdc.eval.authority import rollout_authority
+from pdc.eval.authority import rollout_authority, scale_key
 from pdc.eval.headline import prior_headline, write_metrics
 from pdc.eval.imitation import evaluate_imitation
 from pdc.eval.standing import standing_comparison, standing_starts, steps_until_fall  # noqa: F401
@@ -408,14 +409,13 @@ def distill_prior(cfg: DistillPriorConfig, paths: PriorPaths) -> dict | None:
     a = cfg.authority
 
     def measure(actions: LatentActions) -> dict:
-        figures = rollout_authority(actions, library, a.sigmas, a.rollouts, a.starts,
-                                    a.explore_steps, a.total_steps, a.fall_head_height,
-                                    a.min_head_height, seed=cfg.seed)
+        run = functools.partial(rollout_authority, actions, library, a.sigmas, a.rollouts,
+                                a.starts, a.explore_steps, a.total_steps, a.fall_head_height,
+                                a.min_head_height, seed=cfg.seed)
+        figures = run()
         if a.held:  # one z_task per rollout held for the second: a command, not noise
-            figures["held"] = {k: v for k, v in rollout_authority(
-                actions, library, a.sigmas, a.rollouts, a.starts, a.explore_steps,
-                a.total_steps, a.fall_head_height, a.min_head_height, seed=cfg.seed,
-                held=True).items() if k in {f"s{sigma:g}" for sigma in a.sigmas}}
+            held = run(held=True)
+            figures["held"] = {scale_key(s): held[scale_key(s)] for s in a.sigmas}
         return figures
 
     authority = measure(latent)
