@@ -179,6 +179,14 @@ def _rollout(mini_library, steps=60, **cfg):
     env = ImitationEnv(ImitationConfig(num_envs=8, residual_actions=True,
                                        velocity_feedforward=True, **cfg),
                        lib, sim, np.random.default_rng(0))
+    kinds = set()  # what the env's resets hand the simulator
+    reset = sim.reset
+
+    def recorded(ids, qpos, qvel):
+        kinds.add((type(qpos).__name__, type(qvel).__name__))
+        reset(ids, qpos, qvel)
+
+    sim.reset = recorded
     gen = torch.Generator().manual_seed(0)
     obs, rew, done = [env.reset()], [], []
     for _ in range(steps):
@@ -190,15 +198,19 @@ def _rollout(mini_library, steps=60, **cfg):
         assert info["final_obs"].device == env.device
     snapshot = env.state_dict()
     sim.close()
+    expected = ("Tensor", "Tensor") if cfg.get("device_resident") else ("ndarray", "ndarray")
+    assert kinds == {expected}  # device-resident resets never leave the device
     return torch.stack(obs), torch.stack(rew), torch.stack(done), snapshot
 
 
-def test_device_resident_imitation_steps_as_the_host_path(mini_library):
+@pytest.mark.parametrize("noise", [0.0, 0.1])
+def test_device_resident_imitation_steps_as_the_host_path(mini_library, noise):
     """``device_resident``: the state read as torch tensors, the reference, observations,
-    rewards, terminations and PD targets in torch; on the C backend (CPU tensors, float64) the
-    same rollout as the NumPy path, resets included, and checkpoints in the same format."""
-    host = _rollout(mini_library)
-    dev = _rollout(mini_library, device_resident=True)
+    rewards, terminations, PD targets and the resets' states in torch; on the C backend (CPU
+    tensors, float64) the same rollout as the NumPy path, resets (with their pose noise, drawn
+    from the same generator) included, and checkpoints in the same format."""
+    host = _rollout(mini_library, reset_pose_noise=noise)
+    dev = _rollout(mini_library, device_resident=True, reset_pose_noise=noise)
     assert int(host[2].sum()) > 50  # many episodes ended and were reset on the way
     torch.testing.assert_close(dev[0], host[0], rtol=0, atol=1e-6)
     torch.testing.assert_close(dev[1], host[1], rtol=0, atol=1e-6)

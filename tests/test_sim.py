@@ -4,6 +4,7 @@ across thread counts, instability handling, body velocities and hand contact for
 import mujoco
 import numpy as np
 import pytest
+import torch
 
 from pdc.data import rotations as rot
 from pdc.humanoid import skeleton as sk
@@ -87,6 +88,11 @@ def test_reset_puts_envs_exactly_at_given_states(model):
         sim.reset(np.array([0, 0]), np.tile(qpos[:1], (2, 1)), np.tile(qvel[:1], (2, 1)))
     with pytest.raises(ValueError):
         sim.reset(np.array([0]), qpos[:1, :-1], qvel[:1])
+    # torch tensors (a device-resident task's) put the envs at the same states
+    sim.reset(torch.tensor([2, 0]), torch.from_numpy(qpos[::-1].copy()),
+              torch.from_numpy(qvel[::-1].copy()))
+    t = sim.state()
+    assert np.array_equal(t.qpos[[0, 2]], qpos) and np.array_equal(t.qvel[[0, 2]], qvel)
 
 
 def test_pd_targets_are_held_across_steps():

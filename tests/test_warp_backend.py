@@ -132,6 +132,32 @@ def test_unstable_env_is_reset_and_counted(model, mjw):
     assert sim.num_unstable == 2
 
 
+def test_a_reset_from_device_tensors_equals_one_from_host_arrays(model, mjw):
+    """``reset`` with torch tensors on the Warp device (a device-resident task's resets) puts
+    the worlds where the same rows from NumPy do, in any order, PD targets kept, and a bad row
+    is replaced by the default state and reported by the next step, as from the host."""
+    qpos, qvel, targets = contact_states(model, np.random.default_rng(2))
+    sims = [make_simulator("warp", model, 2, device=WARP_DEVICE) for _ in range(2)]
+    dev = sims[1].torch_device
+    bad_q = qpos.copy()
+    bad_q[0, 9] = np.inf
+    for sim in sims:
+        sim.set_targets(targets)
+    sims[0].reset(np.array([1, 0]), bad_q[::-1], qvel[::-1])
+    sims[1].reset(torch.tensor([1, 0]), torch.as_tensor(bad_q[::-1].copy(), device=dev),
+                  torch.as_tensor(qvel[::-1].copy(), device=dev))
+    a, b = sims[0].state(), sims[1].state()
+    for name in ("qpos", "qvel", "body_pos", "sensordata", "time"):
+        np.testing.assert_array_equal(getattr(b, name), getattr(a, name), err_msg=name)
+    np.testing.assert_allclose(b.qpos[0], model.qpos0, atol=1e-6)  # the bad row
+    np.testing.assert_allclose(b.qpos[1], qpos[1], atol=1e-6)
+    for sim in sims:
+        np.testing.assert_array_equal(sim.step(), [True, False])  # reported, targets kept
+    np.testing.assert_array_equal(sims[1].state().qpos, sims[0].state().qpos)
+    for sim in sims:
+        sim.close()
+
+
 # ---------------------------------------------------------------- rendering
 def looking_down(model, rng) -> np.ndarray:
     """[2, nq]: head pitched down so the cameras see the chest, arms and floor; env 1 with

@@ -15,9 +15,10 @@ of the clip or of ``max_episode_steps``.
 Two array kinds, one code path: by default the step's math runs in NumPy on the host (the C
 backend's fast path); with ``device_resident`` the simulator's state is read as torch tensors on
 its device (``Simulator.torch_state``: the GPU with MuJoCo Warp), the reference clips live there
-too, and the observation, reward, termination and PD-target math runs there, so the step moves
-no state through the host (the episode bookkeeping, a few ints per env, and the resets stay on
-the host). The functions are the same (``observations``, ``imitation_terms``: the array API).
+too, and the observation, reward, termination, PD-target and reset-state math runs there, so
+the step moves no state through the host (the episode bookkeeping, a few ints per env, stays on
+the host, and so do the draws of the resets: clip, frame and pose noise). The functions are the
+same (``observations``, ``imitation_terms``: the array API).
 """
 
 from __future__ import annotations
@@ -171,17 +172,18 @@ class ImitationEnv(DeviceArrays):
         self.clip[env_ids] = clips
         self.start[env_ids] = self.lib.clip_start[clips] + frames
         self.t[env_ids] = 0
-        ref = self._ref_at(self.start[env_ids])
+        ref = self._task_ref_at(self.start[env_ids])  # on the device when device_resident
         dof = ref["dof_pos"]
+        xp = array_namespace(dof)
         if self.cfg.reset_pose_noise > 0:  # start off the reference: the goal has to be used
-            noise = self.rng.normal(0.0, self.cfg.reset_pose_noise, dof.shape)
-            dof = np.clip(dof + noise, self.ctrl_lo, self.ctrl_hi)
-        qpos = np.concatenate([ref["root_pos"], ref["root_quat"], dof], axis=1)
+            noise = self.rng.normal(0.0, self.cfg.reset_pose_noise, tuple(dof.shape))
+            dof = xp.clip(dof + self._to_task(noise), self._k["lo"], self._k["hi"])
+        qpos = xp.concat([ref["root_pos"], ref["root_quat"], dof], axis=1)
         # MuJoCo's free joint: linear velocity in the world, angular velocity in the body frame
         ang_b = rot.quat_rotate(rot.quat_conj(ref["root_quat"]), ref["body_angvel"][:, 0])
-        qvel = np.concatenate([ref["body_vel"][:, 0], ang_b, ref["dof_vel"]], axis=1)
-        self.sim.reset(env_ids, qpos, qvel)
-        self.targets[env_ids] = self._to_task(np.clip(ref["dof_pos"], self.ctrl_lo, self.ctrl_hi))
+        qvel = xp.concat([ref["body_vel"][:, 0], ang_b, ref["dof_vel"]], axis=1)
+        self.sim.reset(env_ids, qpos, qvel)  # device tensors stay there (Simulator.reset)
+        self.targets[env_ids] = xp.clip(ref["dof_pos"], self._k["lo"], self._k["hi"])
 
     def clip_probabilities(self) -> np.ndarray:
         """[num_clips] the reset distribution over clips: uniform, mixed with the share

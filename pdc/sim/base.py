@@ -61,7 +61,8 @@ class Simulator(abc.ABC):
         """Put envs ``env_ids`` [K] (distinct) at ``qpos`` [K, nq], ``qvel`` [K, nv], time 0,
         solver warm start and actuator activations zeroed, PD targets kept; ``state()`` is
         valid for them right after. A state that is unstable already is reported by the next
-        ``step()`` (see there)."""
+        ``step()`` (see there). ``qpos`` and ``qvel`` are NumPy arrays or torch tensors (on
+        ``torch_device``, the Warp backend writes them there without the host)."""
 
     @abc.abstractmethod
     def set_targets(self, targets: np.ndarray | torch.Tensor) -> None:
@@ -98,19 +99,30 @@ class Simulator(abc.ABC):
     def __exit__(self, *exc) -> None:
         self.close()
 
-    def _check_reset(self, env_ids, qpos, qvel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Validated (ids, qpos, qvel), sorted by env id."""
-        ids = np.asarray(env_ids)
+    def _check_reset(self, env_ids, qpos, qvel, tensors: bool = False) -> tuple:
+        """Validated (ids, qpos, qvel), sorted by env id: ids a host int64 array; qpos and
+        qvel float64 host arrays, or, with ``tensors`` and torch tensors given, those tensors
+        (on their device, rows in the same order) for a backend that writes them there."""
+        ids = env_ids.detach().cpu().numpy() if torch.is_tensor(env_ids) else np.asarray(env_ids)
         if ids.dtype == bool:
             ids = np.flatnonzero(ids)
         ids = ids.astype(np.int64).reshape(-1)
-        qpos = np.asarray(qpos, dtype=np.float64)
-        qvel = np.asarray(qvel, dtype=np.float64)
-        if qpos.shape != (ids.size, self.nq) or qvel.shape != (ids.size, self.nv):
+        keep = tensors and torch.is_tensor(qpos) and torch.is_tensor(qvel)
+        if not keep:
+            qpos = np.asarray(qpos.detach().cpu().numpy() if torch.is_tensor(qpos) else qpos,
+                              dtype=np.float64)
+            qvel = np.asarray(qvel.detach().cpu().numpy() if torch.is_tensor(qvel) else qvel,
+                              dtype=np.float64)
+        if tuple(qpos.shape) != (ids.size, self.nq) or tuple(qvel.shape) != (ids.size, self.nv):
             raise ValueError(f"qpos, qvel must be [{ids.size}, {self.nq}], [{ids.size}, "
-                             f"{self.nv}], got {qpos.shape}, {qvel.shape}")
+                             f"{self.nv}], got {tuple(qpos.shape)}, {tuple(qvel.shape)}")
         order = np.argsort(ids, kind="stable")
-        ids, qpos, qvel = ids[order], qpos[order], qvel[order]
+        ids = ids[order]
+        if keep:
+            rows = torch.from_numpy(order).to(qpos.device)
+            qpos, qvel = qpos[rows], qvel[rows.to(qvel.device)]
+        else:
+            qpos, qvel = qpos[order], qvel[order]
         if ids.size and (ids[0] < 0 or ids[-1] >= self.num_envs):
             raise ValueError(f"env ids must lie in [0, {self.num_envs})")
         if ids.size > 1 and (np.diff(ids) == 0).any():

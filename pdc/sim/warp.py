@@ -123,15 +123,18 @@ class WarpSimulator(Simulator):
     # -- the four verbs ---------------------------------------------------------------------
 
     def reset(self, env_ids: np.ndarray, qpos: np.ndarray, qvel: np.ndarray) -> None:
-        ids, qpos, qvel = self._check_reset(env_ids, qpos, qvel)
+        ids, qpos, qvel = self._check_reset(env_ids, qpos, qvel, tensors=True)
         if not ids.size:
             return
-        bad = self._bad_state(qpos, qvel)
-        good = ids[~bad]
-        self._reset_rows(good, qpos[~bad], qvel[~bad])
+        qpos, qvel = self._on_device(qpos), self._on_device(qvel)  # K rows over, if host
+        bad = self._bad_state(qpos, qvel).cpu().numpy()  # [K] bool: the only host copy
         if bad.any():
+            good = torch.from_numpy(np.flatnonzero(~bad)).to(self.torch_device)
+            self._reset_rows(ids[~bad], qpos[good], qvel[good])
             self._pending[ids[bad]] = True
             self._reset_default(ids[bad])
+        else:
+            self._reset_rows(ids, qpos, qvel)
 
     def set_targets(self, targets) -> None:
         if isinstance(targets, torch.Tensor) and targets.device == self.torch_device:
@@ -234,35 +237,44 @@ class WarpSimulator(Simulator):
         mjw.com_pos(m, d)
         mjw.com_vel(m, d)
 
-    def _bad_state(self, qpos: np.ndarray, qvel: np.ndarray) -> np.ndarray:
-        """[K] per row of qpos [K, nq], qvel [K, nv]: NaN/Inf, or |qvel| > max_qvel."""
-        return ~np.isfinite(qpos).all(axis=1) | ~(np.abs(qvel) <= self.max_qvel).all(axis=1)
+    def _on_device(self, x) -> torch.Tensor:
+        """A host array or a tensor as a float32 tensor on the Warp device."""
+        return torch.as_tensor(x).to(self.torch_device, torch.float32)
+
+    def _bad_state(self, qpos: torch.Tensor, qvel: torch.Tensor) -> torch.Tensor:
+        """[K] per row of qpos [K, nq], qvel [K, nv] (device tensors): NaN/Inf, or |qvel| >
+        max_qvel."""
+        return ~torch.isfinite(qpos).all(dim=1) | ~(qvel.abs() <= self.max_qvel).all(dim=1)
 
     def _reset_default(self, ids: np.ndarray) -> None:
         """Envs ``ids`` to the model's default state (qpos0, zero velocity, time 0), targets
         kept."""
         ids = np.asarray(ids, np.int64)
-        self._reset_rows(ids, np.tile(self.qpos0, (ids.size, 1)), np.zeros((ids.size, self.nv)))
+        qpos0 = self._on_device(self.qpos0)
+        self._reset_rows(ids, qpos0.expand(ids.size, -1),
+                         torch.zeros(ids.size, self.nv, device=self.torch_device))
 
-    def _reset_rows(self, ids: np.ndarray, qpos: np.ndarray, qvel: np.ndarray) -> None:
-        """``mj_resetData`` of worlds ``ids``, then their qpos/qvel set, PD targets kept and
-        ``forward`` run. Forward runs on every world, so the other worlds' sensor values are
-        restored afterwards (it does not touch their integration state)."""
+    def _reset_rows(self, ids: np.ndarray, qpos: torch.Tensor, qvel: torch.Tensor) -> None:
+        """``mj_resetData`` of worlds ``ids``, then their qpos/qvel set (device tensors
+        [K, nq], [K, nv]), PD targets kept and ``forward`` run, all on the device (the rows
+        are written into MuJoCo Warp's arrays through ``wp.to_torch``, which shares their
+        memory). Forward runs on every world, so the other worlds' sensor values are restored
+        afterwards (it does not touch their integration state)."""
         if not ids.size:
             return
-        wp, mjw, m, d = self._wp, self._mjw, self._m, self._d
+        wp, mjw, m, d, dev = self._wp, self._mjw, self._m, self._d, self.torch_device
+        rows = torch.from_numpy(ids).to(dev)
         with wp.ScopedDevice(self.device):
-            mask = np.zeros(self.num_envs, bool)
-            mask[ids] = True
-            ctrl, sensordata = d.ctrl.numpy().copy(), d.sensordata.numpy().copy()
-            mjw.reset_data(m, d, reset=wp.array(mask, dtype=bool))
-            host_q, host_v = d.qpos.numpy().copy(), d.qvel.numpy().copy()
-            host_q[ids], host_v[ids] = qpos, qvel
-            d.qpos.assign(host_q)
-            d.qvel.assign(host_v)
-            d.ctrl.assign(ctrl)
+            mask = torch.zeros(self.num_envs, dtype=torch.bool, device=dev)
+            mask[rows] = True
+            ctrl = wp.to_torch(d.ctrl).clone()
+            sensordata = wp.to_torch(d.sensordata).clone()
+            mjw.reset_data(m, d, reset=wp.from_torch(mask, dtype=wp.bool))
+            wp.to_torch(d.qpos)[rows] = qpos
+            wp.to_torch(d.qvel)[rows] = qvel
+            wp.to_torch(d.ctrl).copy_(ctrl)
             mjw.forward(m, d)
-            fresh = d.sensordata.numpy().copy()
-            sensordata[ids] = fresh[ids]
-            d.sensordata.assign(sensordata)
+            fresh = wp.to_torch(d.sensordata)
+            sensordata[rows] = fresh[rows]
+            fresh.copy_(sensordata)
         self._time[ids] = 0.0
