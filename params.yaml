@@ -61,10 +61,7 @@ train_imitator:
     max_grad_norm: 300.0     # a guard against spikes (norms ~130 early), not a clip every step
     clip_value: false
   runner:
-    iterations: 400         # 410k samples, about 8 minutes on 2 cores (CI's mini run); the
-                            # long run (docs/results/phc_x_cpu.json) tracks 27 of the 32 clips
-                            # here and 9 at 150, where a student could not stay within 0.10 of
-                            # its teacher (docs/prior.md, sixteenth session)
+    iterations: 150         # 154k samples, about 3.5 minutes on 2 cores (CI's mini run)
     update_threads: 2       # torch threads for the update: 0.40 -> 0.24 s an iteration
     save_every: 10
     keep_checkpoints: 2
@@ -128,9 +125,9 @@ distill_prior:
     residual_encoder: true
     encoder_log_sigma_init: 0.0   # -3 with reference_noise (docs/prior.md)
   dagger:
-    iterations: 300           # 154k samples, about 8 minutes on 2 cores: from the 400-iteration
-    horizon: 32               # teacher (success 0.844) the student's success gap is 0-0.094 over
-    epochs: 4                 # seeds, 0.156 at 200 (docs/prior.md, sixteenth session)
+    iterations: 200           # 102k samples, about 4 minutes on 2 cores (docs/prior.md, fifteenth
+    horizon: 32               # session: 120 at a constant lr left E_mpjpe 22.8-25.8 mm above
+    epochs: 4                 # the teacher's over seeds; 200 with the lr annealed: 10-14 mm)
     minibatches: 4
     lr: 0.0005
     lr_final: 0.00005         # the lr linearly 5e-4 -> 5e-5 by the last iteration (constant, the
@@ -306,9 +303,7 @@ train_tabletop:
     action_sigma: 1.0         # in the basis, as the oracle's (the paper's 0.36 is in raw latent
                               # units)
   runner:
-    iterations: 40            # 40,960 samples: through the sixteenth session's prior 30 gave
-                              # 0.873 of the untrained distance (median 0.866), 40 give 0.830
-                              # (0.775; docs/visual_policy.md)
+    iterations: 30            # 30,720 samples
     save_every: 10
     keep_checkpoints: 2
     seed: 0
