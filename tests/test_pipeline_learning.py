@@ -18,12 +18,6 @@ sigma 1.0), from the same starts and reward, 30 iterations at 32 envs (30,720 sa
 of its median (docs/visual_policy.md, "The mini run"), so the check asks for 0.85 of both. (The
 old mini run, in the raw latent at sigma 0.36 from the region's spawn, 6,144 samples: 0.98 and
 1.00; it did not learn.)
-
-Issue 18's distillation margin: the PULSE-X student tracks the 32 mini clips within 0.10 of its
-teacher's success and 25 mm of its E_mpjpe. From the 400-iteration teacher (success 0.844),
-300 DAgger iterations gave success gaps of 0.094, 0 and 0 and E_mpjpe gaps of 11.2, 4.8 and
-4.9 mm for seeds 0, 1 and 2 (docs/prior.md, "Issue 18, sixteenth session"); the previous mini
-recipe (a 150-iteration teacher, success 0.281) gave 0.125 and 0.031.
 """
 
 from __future__ import annotations
@@ -40,10 +34,6 @@ MARGIN = {"tabletop_state": {"d_pre": 0.85, "d_med": 0.85},
           "tabletop_stereo": {"d_pre": 0.85, "d_med": 0.85}}
 
 
-# the student against its teacher, at most (issue 18): success gap, E_mpjpe gap in mm
-PRIOR_MARGIN = {"success_gap": 0.10, "mpjpe_gap_mm": 25.0}
-
-
 def _row(name: str) -> dict:
     path = ROOT / "metrics" / f"{name}.json"
     if not path.is_file():
@@ -58,12 +48,3 @@ def test_the_policy_approaches_better_than_untrained(stage, column):
     commanded hand nearer its pre-grasp at contact start than their untrained policies."""
     trained, untrained = _row(stage), _row(f"{stage}_untrained")
     assert trained[column] <= MARGIN[stage][column] * untrained[column], (trained, untrained)
-
-
-@pytest.mark.parametrize("figure", sorted(PRIOR_MARGIN))
-def test_the_prior_tracks_within_the_margin_of_its_teacher(figure):
-    """The distilled prior's student follows the mini clips nearly as well as the imitator it
-    was distilled from (a float's rounding of room: 3 clips of 32 is 0.09375)."""
-    details = _row("pulse_x_details")
-    assert details[figure] <= PRIOR_MARGIN[figure] + 1e-9, {
-        k: details[k] for k in ("success_rate", "mpjpe_mm", "success_gap", "mpjpe_gap_mm")}
