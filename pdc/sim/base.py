@@ -20,6 +20,7 @@ import mujoco
 import numpy as np
 import torch
 
+from pdc.envs.arrays import host
 from pdc.sim.layout import HumanoidLayout
 from pdc.sim.state import SimState
 
@@ -103,16 +104,14 @@ class Simulator(abc.ABC):
         """Validated (ids, qpos, qvel), sorted by env id: ids a host int64 array; qpos and
         qvel float64 host arrays, or, with ``tensors`` and torch tensors given, those tensors
         (on their device, rows in the same order) for a backend that writes them there."""
-        ids = env_ids.detach().cpu().numpy() if torch.is_tensor(env_ids) else np.asarray(env_ids)
+        ids = host(env_ids)
         if ids.dtype == bool:
             ids = np.flatnonzero(ids)
         ids = ids.astype(np.int64).reshape(-1)
         keep = tensors and torch.is_tensor(qpos) and torch.is_tensor(qvel)
         if not keep:
-            qpos = np.asarray(qpos.detach().cpu().numpy() if torch.is_tensor(qpos) else qpos,
-                              dtype=np.float64)
-            qvel = np.asarray(qvel.detach().cpu().numpy() if torch.is_tensor(qvel) else qvel,
-                              dtype=np.float64)
+            qpos = np.asarray(host(qpos), dtype=np.float64)
+            qvel = np.asarray(host(qvel), dtype=np.float64)
         if tuple(qpos.shape) != (ids.size, self.nq) or tuple(qvel.shape) != (ids.size, self.nv):
             raise ValueError(f"qpos, qvel must be [{ids.size}, {self.nq}], [{ids.size}, "
                              f"{self.nv}], got {tuple(qpos.shape)}, {tuple(qvel.shape)}")
@@ -130,9 +129,7 @@ class Simulator(abc.ABC):
         return ids, qpos, qvel
 
     def _check_targets(self, targets) -> np.ndarray:
-        if isinstance(targets, torch.Tensor):
-            targets = targets.detach().cpu().numpy()
-        targets = np.asarray(targets, dtype=np.float64)
+        targets = np.asarray(host(targets), dtype=np.float64)
         self._check_target_shape(targets.shape)
         return targets
 

@@ -118,6 +118,7 @@ class WarpSimulator(Simulator):
                        for k, v in (("bodies", lay.bodies), ("root_bodies", lay.root_bodies),
                                     ("dof_qpos", lay.dof_qpos), ("dof_qvel", lay.dof_qvel),
                                     ("sensordata", lay.sensordata))}
+        self._qpos0 = self._on_device(self.qpos0)  # the default pose, once on the device
         self._reset_default(np.arange(self.num_envs))
 
     # -- the four verbs ---------------------------------------------------------------------
@@ -250,8 +251,7 @@ class WarpSimulator(Simulator):
         """Envs ``ids`` to the model's default state (qpos0, zero velocity, time 0), targets
         kept."""
         ids = np.asarray(ids, np.int64)
-        qpos0 = self._on_device(self.qpos0)
-        self._reset_rows(ids, qpos0.expand(ids.size, -1),
+        self._reset_rows(ids, self._qpos0.expand(ids.size, -1),
                          torch.zeros(ids.size, self.nv, device=self.torch_device))
 
     def _reset_rows(self, ids: np.ndarray, qpos: torch.Tensor, qvel: torch.Tensor) -> None:
