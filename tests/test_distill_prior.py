@@ -133,6 +133,62 @@ def test_annealed_dagger_lr_goes_linearly_and_is_logged(teacher, mini_library, t
     assert fixed.optimizer.param_groups[0]["lr"] == DaggerConfig().lr
 
 
+def test_the_update_runs_on_dagger_update_threads_and_collection_on_the_rest(
+        teacher, mini_library, tmp_path):
+    """``dagger.update_threads``: the supervised update alone runs on that many torch
+    intra-op threads (the simulator's threads idle meanwhile); collection keeps the process's
+    count, restored after every update."""
+    section = _section(2, 100)
+    section["dagger"]["update_threads"] = 2
+    trainer, _ = build_trainer(from_dict(DistillPriorConfig, section),
+                               _paths(tmp_path, teacher, mini_library))
+    seen = {"update": [], "collect": []}
+    update, collect = trainer.update, trainer.collector.collect
+
+    def counting_update(*args, **kwargs):
+        seen["update"].append(torch.get_num_threads())
+        return update(*args, **kwargs)
+
+    def counting_collect(*args, **kwargs):
+        seen["collect"].append(torch.get_num_threads())
+        return collect(*args, **kwargs)
+
+    trainer.update, trainer.collector.collect = counting_update, counting_collect
+    trainer.learn(None, None)
+    trainer.env.sim.close()
+    assert seen == {"update": [2, 2], "collect": [1, 1]}
+    assert torch.get_num_threads() == 1
+
+
+def test_the_exported_student_is_the_weights_moving_average_and_resumes(
+        teacher, mini_library, tmp_path):
+    """``dagger.ema``: the stage exports ema <- d * ema + (1 - d) * weights, updated after every
+    iteration; DAgger keeps acting with the live weights. A run killed and resumed halfway ends
+    with the same average as one run straight through; off (0), the export is the weights."""
+    def run(root: Path, iterations: int, ema: float = 0.5):
+        section = _section(iterations, 2)
+        section["dagger"]["ema"] = ema
+        trainer, _ = build_trainer(from_dict(DistillPriorConfig, section),
+                                   _paths(root, teacher, mini_library))
+        trainer.learn(None, None)
+        trainer.env.sim.close()
+        return trainer
+
+    straight = run(tmp_path / "straight", 4)
+    run(tmp_path / "halves", 2)
+    resumed = run(tmp_path / "halves", 4)
+    assert resumed.resumed_from is not None and resumed.iteration == 4
+    for a, b in zip(straight.exported().parameters(), resumed.exported().parameters()):
+        assert torch.equal(a, b)
+    averaged = straight.exported().state_dict()
+    live = straight.model.state_dict()
+    assert not all(torch.equal(averaged[k], live[k]) for k in live)  # an average, not a copy
+    off = run(tmp_path / "off", 1, ema=0.0)
+    assert off.exported() is off.model
+    with pytest.raises(ValueError, match="dagger.ema"):
+        run(tmp_path / "bad", 1, ema=1.0)
+
+
 def test_resume_continues_the_run_and_refuses_another_model(teacher, mini_library, tmp_path):
     def run(root: Path, iterations: int, **over):
         cfg = from_dict(DistillPriorConfig, _section(iterations, 2, **over))

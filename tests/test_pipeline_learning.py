@@ -18,20 +18,38 @@ sigma 1.0), from the same starts and reward, 30 iterations at 32 envs (30,720 sa
 of its median (docs/visual_policy.md, "The mini run"), so the check asks for 0.85 of both. (The
 old mini run, in the raw latent at sigma 0.36 from the region's spawn, 6,144 samples: 0.98 and
 1.00; it did not learn.)
+
+The imitator (issue 17): the mini train_imitator run tracks the clips better than the same
+config untrained, with healthy PPO updates (a KL near the usual 0.01-0.05, the clip rarely
+acting, the lr constant as PHC's, gradients mostly under the clip, exploration of 0.02-0.05 rad
+on the PD targets). Breaks if PPO freezes again (the lr pinned at 1e-6: no change at all) or
+surviving stops paying. (Until the seventeenth session a 60-iteration training inside
+``make test`` checked the same; 154 s of it, on the test fixture's clips.)
+
+Issue 18's distillation margin: the PULSE-X student tracks the 32 mini clips within 0.10 of its
+teacher's success and 25 mm of its E_mpjpe. From the mini teacher (150 PPO iterations, success
+0.281), 300 DAgger iterations with the lr annealed 5e-4 -> 5e-5 gave success gaps of 0.031,
+0.031 and SEED2_GAP and E_mpjpe gaps of 6.0, 6.7 and SEED2_MM mm for seeds 0, 1 and 2
+(docs/prior.md, "Issue 18, seventeenth session"); 200 iterations gave 0.125 and 0.031.
 """
 
 from __future__ import annotations
 
+import csv
 import json
 from pathlib import Path
 
 import pytest
+import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
 # trained / untrained pre-grasp distance at contact start, at most: mean, median; per stage
 # (tabletop_state: the state oracle, issue 7; tabletop_stereo: the visual policy, issue 8)
 MARGIN = {"tabletop_state": {"d_pre": 0.85, "d_med": 0.85},
           "tabletop_stereo": {"d_pre": 0.85, "d_med": 0.85}}
+
+# the student against its teacher, at most (issue 18): success gap, E_mpjpe gap in mm
+PRIOR_MARGIN = {"success_gap": 0.10, "mpjpe_gap_mm": 25.0}
 
 
 def _row(name: str) -> dict:
@@ -48,3 +66,32 @@ def test_the_policy_approaches_better_than_untrained(stage, column):
     commanded hand nearer its pre-grasp at contact start than their untrained policies."""
     trained, untrained = _row(stage), _row(f"{stage}_untrained")
     assert trained[column] <= MARGIN[stage][column] * untrained[column], (trained, untrained)
+
+
+@pytest.mark.parametrize("figure", sorted(PRIOR_MARGIN))
+def test_the_prior_tracks_within_the_margin_of_its_teacher(figure):
+    """The distilled prior's student follows the mini clips nearly as well as the imitator it
+    was distilled from (a float's rounding of room: 3 clips of 32 is 0.09375)."""
+    details = _row("pulse_x_details")
+    assert details[figure] <= PRIOR_MARGIN[figure] + 1e-9, {
+        k: details[k] for k in ("success_rate", "mpjpe_mm", "success_gap", "mpjpe_gap_mm")}
+
+
+def test_the_imitator_tracks_better_than_untrained_with_healthy_updates():
+    details = _row("phc_x_details")
+    u = details["untrained"]
+    assert details["mpjpe_mm"] < u["mpjpe_mm"] - 2.0, (details["mpjpe_mm"], u["mpjpe_mm"])
+    assert details["g_mpjpe_mm"] < u["g_mpjpe_mm"] - 2.0, (details["g_mpjpe_mm"],
+                                                           u["g_mpjpe_mm"])
+    assert details["success_rate"] > u["success_rate"], (details["success_rate"],
+                                                         u["success_rate"])
+    assert 0.02 < details["exploration_sigma_rad"]["median"] < 0.05  # rad on the PD targets
+    path = ROOT / "metrics" / "phc_x_train.csv"
+    rows = list(csv.DictReader(path.open()))
+    assert len(rows) == details["iterations"], (len(rows), details["iterations"])
+    kl = sorted(float(r["loss/approx_kl"]) for r in rows)
+    assert 0.005 < kl[len(kl) // 2] < 0.08, kl[len(kl) // 2]
+    assert max(float(r["loss/clip_fraction"]) for r in rows[5:]) < 0.5
+    lr = yaml.safe_load((ROOT / "params.yaml").read_text())["train_imitator"]["ppo"]["lr"]
+    assert {float(r["loss/lr"]) for r in rows} == {lr}  # constant, as the mini params say
+    assert sum(float(r["loss/grad_clipped"]) for r in rows) / len(rows) < 0.5

@@ -1,4 +1,5 @@
-"""The train_imitator stage: learning on the mini clips, and resuming after a real kill."""
+"""The train_imitator stage: training mechanics, the curve, and resuming after a real kill (the
+mini run's learning is checked on its results: tests/test_pipeline_learning.py)."""
 
 import csv
 import json
@@ -7,7 +8,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from conftest import REPO, kill_after_checkpoint, start_stage
+from conftest import kill_after_checkpoint, start_stage
 from pdc.config import from_dict
 from pdc.tools.imitator_curve import evaluate_checkpoints, plot
 from pdc.train.imitator import (CheckpointMismatch, ImitatorPaths, TrainImitatorConfig,
@@ -32,31 +33,6 @@ def _section(iterations: int, save_every: int, **over) -> dict:
 def _paths(root: Path, motions: Path) -> ImitatorPaths:
     return ImitatorPaths(motions=motions, checkpoints=root / "ckpt", model_dir=root / "model",
                          metrics=root / "metrics.json", plots=root / "train.csv")
-
-
-def test_the_mini_params_learn_to_track(mini_library, tmp_path):
-    """The mini train_imitator params (32 envs, residual actions at scale 0.2, constant lr
-    1e-5) for 60 iterations (61k samples): the deterministic policy tracks the clips better
-    than the same config untrained, by a margin measured across seeds (at 51k samples on the
-    full mini clips E_mpjpe fell 5 mm for seeds 1 and 2, E_g-mpjpe 4.5 and 10 mm). Breaks if
-    PPO freezes again (the lr pinned at 1e-6: no change at all) or surviving stops paying."""
-    section = yaml.safe_load((REPO / "params.yaml").read_text())["train_imitator"]
-    section["runner"] = {**section["runner"], "iterations": 60, "save_every": 60,
-                         "progress": False}
-    m = train_imitator(from_dict(TrainImitatorConfig, section), _paths(tmp_path, mini_library))
-    u = m["untrained"]
-    assert m["samples"] == 60 * 32 * 32
-    assert m["mpjpe_mm"] < u["mpjpe_mm"] - 2.0, (m["mpjpe_mm"], u["mpjpe_mm"])
-    assert m["g_mpjpe_mm"] < u["g_mpjpe_mm"] - 2.0, (m["g_mpjpe_mm"], u["g_mpjpe_mm"])
-    assert m["success_rate"] >= u["success_rate"]
-    assert 0.02 < m["exploration_sigma_rad"]["median"] < 0.05  # radians on the PD targets
-    rows = list(csv.DictReader((tmp_path / "train.csv").open()))
-    # healthy updates: a KL near the usual 0.01-0.05, the clip rarely acting, the lr constant
-    kl = [float(r["loss/approx_kl"]) for r in rows]
-    assert 0.005 < sorted(kl)[len(kl) // 2] < 0.08, kl
-    assert max(float(r["loss/clip_fraction"]) for r in rows[5:]) < 0.5
-    assert {float(r["loss/lr"]) for r in rows} == {section["ppo"]["lr"]}
-    assert sum(float(r["loss/grad_clipped"]) for r in rows) / len(rows) < 0.5
 
 
 def test_training_mechanics_resume_curve_and_mismatch(mini_library, tmp_path):

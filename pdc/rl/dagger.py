@@ -44,6 +44,10 @@ class DaggerConfig:
     keep_checkpoints: int = 2
     seed: int = 0  # the learner's generator: latent samples, minibatch shuffles
     progress: bool = True  # tqdm bar
+    ema: float = 0.0  # > 0: the exported student is an exponential moving average of the
+    # trained one's weights, updated after every iteration with this decay (0: the last weights)
+    update_threads: int = 0  # torch intra-op threads for the update alone (0: as the process
+    # has them); the simulator's threads idle meanwhile (runner.update_threads' twin)
 
 
 @dataclass

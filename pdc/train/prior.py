@@ -21,6 +21,7 @@ the shared checkpoint, evaluates and writes the outputs; every rank resumes (its
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import functools
 import hashlib
@@ -55,6 +56,7 @@ from pdc.rl.dagger import DaggerCollector, LabelledRollout, env_minibatches, lin
 from pdc.rl.history import History
 from pdc.rl.normalizer import RunningNorm
 from pdc.rl.progress import progress_interval
+from pdc.rl.runner import intra_op_threads
 from pdc.train.imitator import (CheckpointMismatch, TrainImitatorConfig, load_imitator,
                                 make_env)
 from pdc.train.prior_config import (DistillLossConfig, DistillPriorConfig,  # noqa: F401
@@ -133,6 +135,11 @@ class PriorTrainer:
         self.generator = torch.Generator().manual_seed(distributed.rank_seed(cfg.dagger.seed))
         self.collector = DaggerCollector(env)
         self.iteration = self.samples = 0
+        if not 0.0 <= cfg.dagger.ema < 1.0:
+            raise ValueError(f"distill_prior.dagger.ema must be in [0, 1), got {cfg.dagger.ema}")
+        # the weights' moving average (dagger.ema): what is exported; DAgger acts with the live
+        # student, whose own mistakes are what the teacher labels
+        self.ema = copy.deepcopy(model).requires_grad_(False) if cfg.dagger.ema > 0 else None
         self.reference = None
         if cfg.reference_noise.sd > 0:
             if not 0.0 < cfg.reference_noise.clip_fraction <= 1.0:
@@ -145,6 +152,22 @@ class PriorTrainer:
         self.resumed_from = self.resume()
         distributed.assert_same(self.iteration, "the iteration resumed from")
         distributed.broadcast_module(model)
+        if self.ema is not None and not self.resumed_from:
+            self.ema.load_state_dict(model.state_dict())  # after the broadcast: every rank's
+
+    @torch.no_grad()
+    def update_ema(self) -> None:
+        """ema <- decay * ema + (1 - decay) * weights; buffers (the normalisers' statistics)
+        copied as they are."""
+        decay = self.cfg.dagger.ema
+        for e, p in zip(self.ema.parameters(), self.model.parameters()):
+            e.mul_(decay).add_(p, alpha=1.0 - decay)
+        for e, b in zip(self.ema.buffers(), self.model.buffers()):
+            e.copy_(b)
+
+    def exported(self) -> Pulse:
+        """The student the stage evaluates and saves: the moving average, or the weights."""
+        return self.ema if self.ema is not None else self.model
 
     def perturb_reference(self) -> None:
         """Redraw the arm offsets of the references (from the seed and the iteration, so a
@@ -231,7 +254,10 @@ class PriorTrainer:
                 rollout, stats = self.collector.collect(d.horizon, self.student_act,
                                                         self.teacher_act)
                 t1 = time.perf_counter()
-                losses = self.update(rollout, kl_weight)
+                with intra_op_threads(d.update_threads):
+                    losses = self.update(rollout, kl_weight)
+                    if self.ema is not None:
+                        self.update_ema()
                 t2 = time.perf_counter()
                 steps = d.horizon * self.env.num_envs * distributed.world_size()
                 self.iteration += 1
@@ -258,6 +284,7 @@ class PriorTrainer:
         env = self.env
         return {"iteration": self.iteration, "samples": self.samples, "config": self.config,
                 "model": self.model.state_dict(), "optimizer": self.optimizer.state_dict(),
+                **({"ema": self.ema.state_dict()} if self.ema is not None else {}),
                 "generator": self.generator.get_state(),
                 "rng": {"torch": torch.get_rng_state(), "numpy": ckpt.numpy_global_state(),
                         "env": ckpt.generator_state(env.rng)},
@@ -285,6 +312,12 @@ class PriorTrainer:
                 f"{self.checkpoint_dir}: its checkpoints were distilled from other inputs "
                 f"({', '.join(changed)}); delete the folder to distill from scratch")
         self.model.load_state_dict(s["model"])
+        if self.ema is not None:
+            if "ema" not in s:
+                raise CheckpointMismatch(
+                    f"{path}: written without dagger.ema (no moving average to continue); "
+                    "delete the folder to distill from scratch")
+            self.ema.load_state_dict(s["ema"])
         self.optimizer.load_state_dict(s["optimizer"])
         for group in self.optimizer.param_groups:  # a changed lr applies from here on
             group["lr"] = self.cfg.dagger.lr
@@ -379,7 +412,7 @@ def distill_prior(cfg: DistillPriorConfig, paths: PriorPaths) -> dict | None:
     """Distil (or resume), evaluate, write the model folder, the details and the headline
     metrics; return the details (None on ranks other than 0, which only train)."""
     trainer, library = build_trainer(cfg, paths)
-    env, model, teacher, resolved = trainer.env, trainer.model, trainer.teacher, trainer.config
+    env, teacher, resolved = trainer.env, trainer.teacher, trainer.config
     if trainer.resumed_from:
         log.info("resumed from %s (iteration %d, %d samples)", trainer.resumed_from,
                  trainer.iteration, trainer.samples)
@@ -390,6 +423,7 @@ def distill_prior(cfg: DistillPriorConfig, paths: PriorPaths) -> dict | None:
         env.sim.close()
         return None
 
+    model = trainer.exported()  # the weights' moving average with dagger.ema
     model.eval()
     trainer.restore_reference()  # evaluate on the library, from the reference, PHC's termination
     env.cfg = dataclasses.replace(env.cfg, reset_pose_noise=0.0,
