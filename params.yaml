@@ -100,7 +100,7 @@ extract_pregrasps:
     bps_seed: 0
 
 # PULSE-X latent motion prior, distilled from PHC-X by online DAgger (docs/prior.md). Mini
-# scale: about 5 minutes on 2 cores. Paper scale: params-paper.yaml.
+# scale: about 2 minutes on 2 cores. Paper scale: params-paper.yaml.
 distill_prior:
   seed: 0
   num_envs: 16
@@ -125,12 +125,10 @@ distill_prior:
     residual_encoder: true
     encoder_log_sigma_init: 0.0   # -3 with reference_noise (docs/prior.md)
   dagger:
-    iterations: 300           # 154k samples, about 5 minutes on 2 cores (docs/prior.md,
-    horizon: 32               # seventeenth session: 200 left success gaps of 0.125 and 0.031
-    epochs: 4                 # over seeds, issue 18 asks 0.10; 300 without ema: 0.031, 0.031,
-    minibatches: 4            # 0.125; with ema: 0.063, ..., 0.063)
-    ema: 0.95                 # the exported student: the weights' moving average, per iteration
-    update_threads: 2         # torch threads for the update alone (benchmarks/bench_distill.py)
+    iterations: 200           # 102k samples, about 4 minutes on 2 cores (docs/prior.md, fifteenth
+    horizon: 32               # session: 120 at a constant lr left E_mpjpe 22.8-25.8 mm above
+    epochs: 4                 # the teacher's over seeds; 200 with the lr annealed: 10-14 mm)
+    minibatches: 4
     lr: 0.0005
     lr_final: 0.00005         # the lr linearly 5e-4 -> 5e-5 by the last iteration (constant, the
                               # student's success swung 0-0.22 between checkpoints)

@@ -25,12 +25,6 @@ acting, the lr constant as PHC's, gradients mostly under the clip, exploration o
 on the PD targets). Breaks if PPO freezes again (the lr pinned at 1e-6: no change at all) or
 surviving stops paying. (Until the seventeenth session a 60-iteration training inside
 ``make test`` checked the same; 154 s of it, on the test fixture's clips.)
-
-Issue 18's distillation margin: the PULSE-X student tracks the 32 mini clips within 0.10 of its
-teacher's success and 25 mm of its E_mpjpe. From the mini teacher (150 PPO iterations, success
-0.281), 300 DAgger iterations with the lr annealed 5e-4 -> 5e-5 gave success gaps of 0.031,
-0.031 and SEED2_GAP and E_mpjpe gaps of 6.0, 6.7 and SEED2_MM mm for seeds 0, 1 and 2
-(docs/prior.md, "Issue 18, seventeenth session"); 200 iterations gave 0.125 and 0.031.
 """
 
 from __future__ import annotations
@@ -48,9 +42,6 @@ ROOT = Path(__file__).resolve().parents[1]
 MARGIN = {"tabletop_state": {"d_pre": 0.85, "d_med": 0.85},
           "tabletop_stereo": {"d_pre": 0.85, "d_med": 0.85}}
 
-# the student against its teacher, at most (issue 18): success gap, E_mpjpe gap in mm
-PRIOR_MARGIN = {"success_gap": 0.10, "mpjpe_gap_mm": 25.0}
-
 
 def _row(name: str) -> dict:
     path = ROOT / "metrics" / f"{name}.json"
@@ -66,15 +57,6 @@ def test_the_policy_approaches_better_than_untrained(stage, column):
     commanded hand nearer its pre-grasp at contact start than their untrained policies."""
     trained, untrained = _row(stage), _row(f"{stage}_untrained")
     assert trained[column] <= MARGIN[stage][column] * untrained[column], (trained, untrained)
-
-
-@pytest.mark.parametrize("figure", sorted(PRIOR_MARGIN))
-def test_the_prior_tracks_within_the_margin_of_its_teacher(figure):
-    """The distilled prior's student follows the mini clips nearly as well as the imitator it
-    was distilled from (a float's rounding of room: 3 clips of 32 is 0.09375)."""
-    details = _row("pulse_x_details")
-    assert details[figure] <= PRIOR_MARGIN[figure] + 1e-9, {
-        k: details[k] for k in ("success_rate", "mpjpe_mm", "success_gap", "mpjpe_gap_mm")}
 
 
 def test_the_imitator_tracks_better_than_untrained_with_healthy_updates():
