@@ -12,8 +12,9 @@ both see the same machine (on a shared one the speed drifts within minutes). The
 nothing (its checkpoint folder is a temporary one).
 
 The last line is JSON: ``collect_s`` and ``update_s`` per iteration for each setting,
-``iteration_s`` and ``samples_per_s`` for each, and ``ratio`` (samples/s with the update on
-``--update-threads`` over the baseline's). The 1-minute load average is printed beside them.
+``iteration_s`` and ``samples_per_s`` for each, ``ratio`` (samples/s with the update on
+``--update-threads`` over the baseline's) and ``update_ratio`` (the baseline's update time over
+the other's). The 1-minute load average is printed beside them.
 """
 
 from __future__ import annotations
@@ -64,9 +65,9 @@ def main(argv: list[str] | None = None) -> int:
                            checkpoints=Path(tmp) / "ckpt", model_dir=Path(tmp) / "model",
                            metrics=Path(tmp) / "m.json", plots=Path(tmp) / "p.csv")
         trainer, _ = build_trainer(cfg, paths)
-        d = cfg.dagger
+        d, names = cfg.dagger, list(settings)
         for i in range(args.warmup + 2 * args.iterations):
-            name = list(settings)[i % 2]
+            name = names[i % 2]
             t0 = time.perf_counter()
             rollout, _ = trainer.collector.collect(d.horizon, trainer.student_act,
                                                    trainer.teacher_act)
