@@ -212,3 +212,20 @@ def test_metrics_json_is_strict(tmp_path):
     assert "NaN" not in text
     back = json.loads(text)
     assert back["epos_mm"] is None and back["per_object"]["cube"]["episodes"] == 1
+
+
+def test_the_summary_splits_the_distance_by_commanded_hand():
+    """``pregrasp_distance_<hand>_m``: the mean distance at contact start of the episodes of each
+    hand group, so a policy that learned to bring one hand only shows it (the mini oracle
+    through the mini prior: left 0.30 m, right 0.54; docs/tabletop.md)."""
+    from pdc.eval.tabletop import summarize
+
+    def record(hands, d):
+        return {"success": 0.0, "picked": 0.0, "epos_mm": float("nan"), "hands": hands,
+                "pregrasp_distance_m": d, "min_pregrasp_distance_m": d, "object": "cube"}
+
+    summary = summarize([record("left", 0.2), record("left", 0.4), record("right", 0.5)])
+    assert summary["pregrasp_distance_left_m"] == pytest.approx(0.3)
+    assert summary["pregrasp_distance_right_m"] == pytest.approx(0.5)
+    assert np.isnan(summary["pregrasp_distance_both_m"])
+    assert summary["pregrasp_distance_m"] == pytest.approx(1.1 / 3)

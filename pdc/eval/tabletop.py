@@ -37,9 +37,11 @@ def summarize(records: list[dict]) -> dict:
            "pregrasp_distance_median_m": _median(r["pregrasp_distance_m"] for r in records),
            "min_pregrasp_distance_m": _mean(r["min_pregrasp_distance_m"] for r in records)}
     for g in HAND_GROUPS:
-        group = [r["success"] for r in records if r["hands"] == g]
-        out[f"success_{g}"] = _mean(group)
+        group = [r for r in records if r["hands"] == g]
+        out[f"success_{g}"] = _mean(r["success"] for r in group)
         out[f"episodes_{g}"] = len(group)
+        # which hand the policy learned to bring: a mini run may learn one (docs/tabletop.md)
+        out[f"pregrasp_distance_{g}_m"] = _mean(r["pregrasp_distance_m"] for r in group)
     per_object = defaultdict(list)
     for r in records:
         per_object[r["object"]].append(r)
