@@ -100,7 +100,7 @@ extract_pregrasps:
     bps_seed: 0
 
 # PULSE-X latent motion prior, distilled from PHC-X by online DAgger (docs/prior.md). Mini
-# scale: about 2 minutes on 2 cores. Paper scale: params-paper.yaml.
+# scale: about 5 minutes on 2 cores. Paper scale: params-paper.yaml.
 distill_prior:
   seed: 0
   num_envs: 16
@@ -125,10 +125,12 @@ distill_prior:
     residual_encoder: true
     encoder_log_sigma_init: 0.0   # -3 with reference_noise (docs/prior.md)
   dagger:
-    iterations: 200           # 102k samples, about 4 minutes on 2 cores (docs/prior.md, fifteenth
-    horizon: 32               # session: 120 at a constant lr left E_mpjpe 22.8-25.8 mm above
-    epochs: 4                 # the teacher's over seeds; 200 with the lr annealed: 10-14 mm)
-    minibatches: 4
+    iterations: 300           # 154k samples, about 5 minutes on 2 cores (docs/prior.md,
+    horizon: 32               # seventeenth session: 200 left success gaps of 0.125 and 0.031
+    epochs: 4                 # over seeds, issue 18 asks 0.10; 300 without ema: 0.031, 0.031,
+    minibatches: 4            # 0.125; with ema: 0.063, 0, 0.063)
+    ema: 0.95                 # the exported student: the weights' moving average, per iteration
+    update_threads: 2         # torch threads for the update alone (benchmarks/bench_distill.py)
     lr: 0.0005
     lr_final: 0.00005         # the lr linearly 5e-4 -> 5e-5 by the last iteration (constant, the
                               # student's success swung 0-0.22 between checkpoints)
@@ -192,8 +194,9 @@ synth_kitchens:
 # an MLP in the PULSE-X latent space. Mini scale: a few minutes on 2 cores.
 train_oracle:
   seed: 0
-  num_envs: 64             # 64 envs x 40 iterations: 0.73-0.80 of the untrained distance over seeds
-                           # 0-2 (16 x 80 or x 120: 0.64-0.90, seed 0 the worst; docs/prior.md)
+  num_envs: 64             # 64 envs x 40 iterations: 0.517 and 0.537 of the untrained distance at
+                           # seeds 0, 1 through the mini prior, both hands (eighteenth session;
+                           # 16 x 80 or x 120: 0.64-0.90 through an older one; docs/prior.md)
   num_threads: 0
   nproc: 1                 # processes, torchrun data-parallel (docs/distributed.md)
   sim_backend: cpu          # cpu | warp (MuJoCo Warp, the [warp] extra: docs/gpu_backend.md)
@@ -302,6 +305,8 @@ train_tabletop:
     minibatches: 4
     action_sigma: 1.0         # in the basis, as the oracle's (the paper's 0.36 is in raw latent
                               # units)
+    action_sigma_final: 0.5   # annealed 1.0 -> 0.5 over the run (at a fixed 1.0 the deterministic
+                              # policy stayed at 0.885 of untrained; docs/visual_policy.md)
   runner:
     iterations: 30            # 30,720 samples
     save_every: 10
@@ -353,7 +358,7 @@ train_kitchen:
     desired_kl: 0.0
     epochs: 4
     minibatches: 4
-    action_sigma: 1.0         # in the basis, as train_tabletop's
+    action_sigma: 1.0         # in the basis, train_tabletop's starting std (it anneals to 0.5)
   runner:
     iterations: 6
     save_every: 2
