@@ -194,8 +194,8 @@ synth_kitchens:
 # an MLP in the PULSE-X latent space. Mini scale: a few minutes on 2 cores.
 train_oracle:
   seed: 0
-  num_envs: 64             # 64 envs x 40 iterations: 0.517 and 0.537 of the untrained distance at
-                           # seeds 0, 1 through the mini prior, both hands (eighteenth session;
+  num_envs: 64             # 64 envs x 40 iterations: 0.517-0.553 of the untrained distance at
+                           # seeds 0-2 through the mini prior, both hands (eighteenth session;
                            # 16 x 80 or x 120: 0.64-0.90 through an older one; docs/prior.md)
   num_threads: 0
   nproc: 1                 # processes, torchrun data-parallel (docs/distributed.md)
