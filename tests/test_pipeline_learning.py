@@ -7,10 +7,11 @@ policy. Acting in the prior's residual basis on the 32 mini clips (upright start
 commanded hand's shoulder in front of its pre-grasp, the pregrasp term paying from 0.5 m,
 release only after a pick-up), 40 iterations at 64 envs (the mini params) gave, through the
 mini prior, 0.517, 0.537 and 0.553 of the untrained mean distance for seeds 0, 1 and 2, and
-0.455, 0.511 and 0.539 of its median, both hands brought (docs/prior.md, "Issue 18, eighteenth session");
-through the eleventh session's prior 0.798, 0.753 and 0.733 (seeds 0-2), medians 0.800, 0.668
-and 0.732. The check asks for issue 18's 0.8 of both (0.85 until the eighteenth session). (The tenth session's params, spawned anywhere in the region: 0.75, 0.83, 0.82
-and 0.84, 0.86, 0.90.)
+0.455, 0.511 and 0.539 of its median, both hands brought (docs/prior.md, "Issue 18,
+eighteenth session"); through the eleventh session's prior 0.798, 0.753 and 0.733 (seeds 0-2),
+medians 0.800, 0.668 and 0.732. The check asks for issue 18's 0.8 of both (0.85 until the
+eighteenth session). (The tenth session's params, spawned anywhere in the region: 0.75, 0.83,
+0.82 and 0.84, 0.86, 0.90.)
 
 Issue 8's learning check (issue 19): the stereo policy, from pixels and proprioception, approaches
 better than its untrained policy. In the same action space as the oracle (the residual basis, its

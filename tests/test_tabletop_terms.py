@@ -196,6 +196,13 @@ def test_episode_success_and_epos():
     assert hand_group(used).tolist() == ["right", "both"]
 
 
+def _record(hands: str, distance: float, closest: float | None = None) -> dict:
+    """One evaluation episode's record (``EpisodeTracker.records``): nothing picked up."""
+    return {"success": 0.0, "picked": 0.0, "epos_mm": float("nan"), "hands": hands,
+            "pregrasp_distance_m": distance,
+            "min_pregrasp_distance_m": distance if closest is None else closest, "object": "cube"}
+
+
 def test_metrics_json_is_strict(tmp_path):
     """An undefined metric (E_pos with no pick-up, a hand group with no episode) is written as
     null, not NaN, so DVC and strict JSON readers accept the file."""
@@ -203,9 +210,7 @@ def test_metrics_json_is_strict(tmp_path):
 
     from pdc.eval.tabletop import summarize
     from pdc.io import write_json
-    record = {"success": 0.0, "picked": 0.0, "epos_mm": float("nan"), "hands": "right",
-              "pregrasp_distance_m": 0.4, "min_pregrasp_distance_m": 0.3, "object": "cube"}
-    summary = summarize([record])
+    summary = summarize([_record("right", 0.4, 0.3)])
     assert summary["success_right"] == 0.0 and np.isnan(summary["success_left"])
     write_json(tmp_path / "m.json", summary)
     text = (tmp_path / "m.json").read_text()
@@ -219,12 +224,7 @@ def test_the_summary_splits_the_distance_by_commanded_hand():
     hand group, so a policy that learned to bring one hand only shows it (the mini oracle
     through the mini prior: left 0.30 m, right 0.54; docs/tabletop.md)."""
     from pdc.eval.tabletop import summarize
-
-    def record(hands, d):
-        return {"success": 0.0, "picked": 0.0, "epos_mm": float("nan"), "hands": hands,
-                "pregrasp_distance_m": d, "min_pregrasp_distance_m": d, "object": "cube"}
-
-    summary = summarize([record("left", 0.2), record("left", 0.4), record("right", 0.5)])
+    summary = summarize([_record("left", 0.2), _record("left", 0.4), _record("right", 0.5)])
     assert summary["pregrasp_distance_left_m"] == pytest.approx(0.3)
     assert summary["pregrasp_distance_right_m"] == pytest.approx(0.5)
     assert np.isnan(summary["pregrasp_distance_both_m"])
