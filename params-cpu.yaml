@@ -25,16 +25,16 @@ train_oracle:               # through models/pulse_x_cpu (the prior's long run),
       hold: {weight: 1.0, params: {radius: 0.2, k_pos: 100.0, k_vel: 10.0}}  # a hand stopped
                                                        # at its pre-grasp (docs/tabletop.md)
   ppo:
-    lr: 0.0003              # adapted per epoch toward KL 0.02, within [5e-5, 3e-4] (KL 0.03:
-    desired_kl: 0.02        # 0.034-0.044 and clip 0.31-0.35, and the median rose after 300)
-    lr_min: 0.00005
-    lr_max: 0.0003
+    lr: 0.0003              # adapted per epoch toward KL 0.02, within [1e-5, 3e-4] (KL 0.03:
+    desired_kl: 0.02        # 0.034-0.044 and clip 0.31-0.35, and the median rose after 300;
+    lr_min: 0.00001         # a 5e-5 floor held the lr in 48 % of the iterations from ~800 while
+    lr_max: 0.0003          # KL rose to 0.04: docs/prior.md, fifteenth and nineteenth sessions)
     action_sigma_final: 0.4 # the exploration std 1.0 -> 0.4 by the last iteration (docs/rl.md;
                             # fixed at 1.0 the 600-iteration run ended at 0.189 m, 0.151 at 300)
   runner:
-    iterations: 1000        # 2.05M samples (25x the mini run): ~53 min alone on 2 cores, ~65
-    save_every: 100         # with the evaluation of its 10 checkpoints (docs/prior.md,
-    keep_checkpoints: 20    # fifteenth session)
+    iterations: 1200        # 2.46M samples (30x the mini run): ~65 min alone on 2 cores, ~72
+    save_every: 100         # with the evaluation of its 12 checkpoints (docs/prior.md,
+    keep_checkpoints: 20    # nineteenth session)
 train_tabletop:             # the visual policy (stereo 80x80), through models/pulse_x_cpu in its
   num_envs: 32              # residual basis, as the oracle's long run (params.yaml: the task and
   eval_rounds: 2            # action space are the oracle's); 64 evaluation episodes

@@ -143,6 +143,29 @@ def test_cpu_run_trains_in_its_own_folders_and_writes_result_and_curve(mini_libr
     assert again["metrics"] == r["metrics"]
 
 
+def test_cpu_run_train_only_trains_and_writes_no_result_until_run_again(mini_library, tmp_path):
+    """``--train-only``: the model folder (a teacher for the next run in the chain) and no
+    result file or curve; run again without it, it trains nothing more and writes both."""
+    import shutil
+    from pdc.tools.cpu_run import main, run
+    root = tmp_path / "repo"
+    (root / "data/processed/motions").mkdir(parents=True)
+    shutil.copy(mini_library, root / "data/processed/motions/motions.npz")
+    params, overrides = tmp_path / "params.yaml", tmp_path / "params-cpu.yaml"
+    params.write_text(yaml.safe_dump({"train_imitator": _section(iterations=2, save_every=1)}))
+    overrides.write_text("{}\n")
+    out = dict(results_dir=root / "docs/results", img_dir=root / "docs/img", root=root)
+    r = run("train_imitator", params, overrides, train_only=True, **out)
+    assert r["train_only"] and r["samples"] == 2 * 16 * 8 and "success_rate" in r["metrics"]
+    assert (root / "models/phc_x_cpu/policy.pt").exists()
+    assert not (root / "docs/results").exists() and not (root / "docs/img").exists()
+    full = run("train_imitator", params, overrides, **out)
+    assert full["samples"] == r["samples"] and full["metrics"] == r["metrics"]
+    assert (root / "docs/results/phc_x_cpu.json").exists()
+    with pytest.raises(SystemExit):
+        main(["train_imitator", "--train-only", "--tag", "bad tag"])
+
+
 def test_input_fingerprints_follow_weights_and_data_not_reports(tmp_path):
     """A folder's fingerprint changes with its weights, data and scenes, not with the metrics
     or README an evaluation rewrites beside them; a checkpoint without fingerprints (older

@@ -37,7 +37,9 @@ policy's figures on both object splits (``splits``: ``train`` and ``test``, each
 pick-up rate, E_pos and the distances, per object too).
 
 Killed, it resumes from its newest checkpoint; finished, it only re-evaluates and rewrites the two
-files.
+files. ``--train-only`` trains (or resumes) and stops there: the model folder is written, the
+checkpoints are not evaluated and neither file is (a teacher for the next run in the chain,
+when its own curve is not wanted now; run again without it to write them).
 
 ``--tag NAME`` runs an experiment beside the long run, never over it: every folder and file above
 becomes ``<name>_cpu_<NAME>`` (a lever tried with its own ``--overrides`` file, for example
@@ -262,9 +264,12 @@ def run_name(spec: LongRun, tag: str = "") -> str:
 
 def run(stage: str, params: Path, overrides: Path, results_dir: Path = Path("docs/results"),
         img_dir: Path = Path("docs/img"), root: Path = Path("."),
-        command: str | None = None, tag: str = "") -> dict:
+        command: str | None = None, tag: str = "", train_only: bool = False) -> dict:
     """Train (or resume) the long run of ``stage`` (or the experiment ``tag`` beside it),
-    evaluate its checkpoints, write the result JSON and the curve; returns the result."""
+    evaluate its checkpoints, write the result JSON and the curve; returns the result.
+    ``train_only``: stop after training (the model folder and its metrics are written, the
+    checkpoints are not evaluated and no result file or curve is written); returns the
+    final metrics."""
     if stage not in RUNS:
         raise SystemExit(f"cpu_run: no long run for stage '{stage}'; known: {', '.join(RUNS)}")
     spec = RUNS[stage]
@@ -277,6 +282,9 @@ def run(stage: str, params: Path, overrides: Path, results_dir: Path = Path("doc
     checkpoints = root / "checkpoints" / name
     model_dir = root / "models" / name
     metrics = spec.train(section, root, checkpoints, model_dir)
+    if train_only:
+        return {"stage": stage, "metrics": {k: metrics[k] for k in spec.headline if k in metrics},
+                "samples": metrics["samples"], "train_only": True}
     seconds = training_seconds(checkpoints / "history.csv")
     rows = spec.curve(root, checkpoints)
     for r in rows:
@@ -312,11 +320,19 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--overrides", type=Path, default=Path("params-cpu.yaml"))
     parser.add_argument("--tag", default="", help="an experiment beside the long run: "
                         "folders and files <name>_cpu_<tag>")
+    parser.add_argument("--train-only", action="store_true", help="train (or resume) and stop: "
+                        "no checkpoint evaluation, no result file or curve (run again without "
+                        "it to write them)")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(message)s")
     command = "python -m pdc.tools.cpu_run " + " ".join(shlex.quote(a) for a in
                                                         (argv if argv is not None else sys.argv[1:]))
-    r = run(args.stage, args.params, args.overrides, command=command, tag=args.tag)
+    r = run(args.stage, args.params, args.overrides, command=command, tag=args.tag,
+            train_only=args.train_only)
+    if r.get("train_only"):
+        print(f"cpu_run {args.stage}: trained, {r['samples']} samples (not evaluated, no result "
+              f"file): {r['metrics']}")
+        return 0
     print(f"cpu_run {args.stage}: {r['samples']} samples in {r['hours']:.2f} h on {r['cores']} "
           f"cores: {r['metrics']}")
     return 0
