@@ -3,6 +3,7 @@ mini run's learning is checked on its results: tests/test_pipeline_learning.py).
 
 import csv
 import json
+import shutil
 from pathlib import Path
 
 import pytest
@@ -28,6 +29,20 @@ def _section(iterations: int, save_every: int, **over) -> dict:
     }
     section.update(over)
     return section
+
+
+def _long_run_repo(mini_library: Path, tmp_path: Path, overrides: dict):
+    """A repository root holding the mini motions, a ``params.yaml`` of 2 imitator iterations
+    and a ``params-cpu.yaml`` of ``overrides``: (root, params, overrides, the output folders
+    for ``cpu_run.run``)."""
+    root = tmp_path / "repo"
+    (root / "data/processed/motions").mkdir(parents=True)
+    shutil.copy(mini_library, root / "data/processed/motions/motions.npz")
+    params, over = tmp_path / "params.yaml", tmp_path / "params-cpu.yaml"
+    params.write_text(yaml.safe_dump({"train_imitator": _section(iterations=2, save_every=1)}))
+    over.write_text(yaml.safe_dump(overrides))
+    return root, params, over, dict(results_dir=root / "docs/results",
+                                    img_dir=root / "docs/img", root=root)
 
 
 def _paths(root: Path, motions: Path) -> ImitatorPaths:
@@ -98,7 +113,6 @@ def test_cpu_run_trains_in_its_own_folders_and_writes_result_and_curve(mini_libr
     merged over the section, its own checkpoint and model folders, every kept checkpoint in
     the curve, the result file with samples, hours, cores, command and revision; run again it
     resumes (no new samples) and rewrites the same figures."""
-    import shutil
     from pdc.tools.cpu_run import best_row, meets, merge, run
     target = {"success_rate": (">=", 0.95), "mpjpe_mm": ("<=", 40.0)}
     rows = [{"iteration": 1, "samples": 8, "minutes": 1.0, "d": 0.3},
@@ -113,14 +127,8 @@ def test_cpu_run_trains_in_its_own_folders_and_writes_result_and_curve(mini_libr
     assert not meets({"success_rate": 1.0, "mpjpe_mm": 41.0}, target)
     assert merge({"a": {"b": 1, "c": 2}, "d": 3}, {"a": {"c": 5}}) == {"a": {"b": 1, "c": 5},
                                                                        "d": 3}
-    root = tmp_path / "repo"
-    (root / "data/processed/motions").mkdir(parents=True)
-    shutil.copy(mini_library, root / "data/processed/motions/motions.npz")
-    params, overrides = tmp_path / "params.yaml", tmp_path / "params-cpu.yaml"
-    params.write_text(yaml.safe_dump({"train_imitator": _section(iterations=2, save_every=1)}))
-    overrides.write_text(yaml.safe_dump({"train_imitator": {"runner": {
-        "iterations": 4, "save_every": 2, "keep_checkpoints": 5}}}))
-    out = dict(results_dir=root / "docs/results", img_dir=root / "docs/img", root=root)
+    root, params, overrides, out = _long_run_repo(mini_library, tmp_path, {
+        "train_imitator": {"runner": {"iterations": 4, "save_every": 2, "keep_checkpoints": 5}}})
     r = run("train_imitator", params, overrides, **out)
     assert (root / "checkpoints/phc_x_cpu/ckpt_000004.pt").exists()
     assert (root / "models/phc_x_cpu/policy.pt").exists()
@@ -146,15 +154,8 @@ def test_cpu_run_trains_in_its_own_folders_and_writes_result_and_curve(mini_libr
 def test_cpu_run_train_only_trains_and_writes_no_result_until_run_again(mini_library, tmp_path):
     """``--train-only``: the model folder (a teacher for the next run in the chain) and no
     result file or curve; run again without it, it trains nothing more and writes both."""
-    import shutil
     from pdc.tools.cpu_run import main, run
-    root = tmp_path / "repo"
-    (root / "data/processed/motions").mkdir(parents=True)
-    shutil.copy(mini_library, root / "data/processed/motions/motions.npz")
-    params, overrides = tmp_path / "params.yaml", tmp_path / "params-cpu.yaml"
-    params.write_text(yaml.safe_dump({"train_imitator": _section(iterations=2, save_every=1)}))
-    overrides.write_text("{}\n")
-    out = dict(results_dir=root / "docs/results", img_dir=root / "docs/img", root=root)
+    root, params, overrides, out = _long_run_repo(mini_library, tmp_path, {})
     r = run("train_imitator", params, overrides, train_only=True, **out)
     assert r["train_only"] and r["samples"] == 2 * 16 * 8 and "success_rate" in r["metrics"]
     assert (root / "models/phc_x_cpu/policy.pt").exists()

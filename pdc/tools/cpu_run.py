@@ -282,9 +282,10 @@ def run(stage: str, params: Path, overrides: Path, results_dir: Path = Path("doc
     checkpoints = root / "checkpoints" / name
     model_dir = root / "models" / name
     metrics = spec.train(section, root, checkpoints, model_dir)
+    headline = {k: metrics[k] for k in spec.headline if k in metrics}
     if train_only:
-        return {"stage": stage, "metrics": {k: metrics[k] for k in spec.headline if k in metrics},
-                "samples": metrics["samples"], "train_only": True}
+        return {"stage": stage, "metrics": headline, "samples": metrics["samples"],
+                "train_only": True}
     seconds = training_seconds(checkpoints / "history.csv")
     rows = spec.curve(root, checkpoints)
     for r in rows:
@@ -292,7 +293,7 @@ def run(stage: str, params: Path, overrides: Path, results_dir: Path = Path("doc
     hours = seconds[max(seconds)] / 3600.0 if seconds else 0.0
     target = spec.target(metrics["untrained"]) if callable(spec.target) else spec.target
     result = {
-        "stage": stage, "metrics": {k: metrics[k] for k in spec.headline if k in metrics},
+        "stage": stage, "metrics": headline,
         "untrained": {k: metrics["untrained"][k] for k in spec.headline
                       if k in metrics.get("untrained", {})},
         "samples": metrics["samples"], "iterations": metrics["iterations"],
