@@ -24,6 +24,10 @@ train_oracle:               # through models/pulse_x_cpu (the prior's long run),
                                                        # ~0.01 at k_pos 100)
       hold: {weight: 1.0, params: {radius: 0.2, k_pos: 100.0, k_vel: 10.0}}  # a hand stopped
                                                        # at its pre-grasp (docs/tabletop.md)
+      wrist: {weight: 1.0, params: {radius: 0.5, w_pos: 0.5, w_rot: 0.5, k_pos: 100.0,
+                                    k_rot: 2.0}}       # the wrist alone: the last run stopped
+                                                       # with it 13 cm and 0.7-1.4 rad off
+                                                       # (docs/prior.md, twentieth session)
   ppo:
     lr: 0.0003              # adapted per epoch toward KL 0.02, within [1e-5, 3e-4] (KL 0.03:
     desired_kl: 0.02        # 0.034-0.044 and clip 0.31-0.35, and the median rose after 300;

@@ -527,3 +527,8 @@ def test_oracle_reach_reports_where_a_standing_humanoids_hands_stop(inputs):
     env.sim.close()
     assert abs(r["root_forward_m"]) < 0.05
     assert r["hand_distance_median_m"] > 0.2 and r["forward_short_m"] > 0.1
+    # the wrist is farther than the forward shortfall alone, and moving it onto its pre-grasp
+    # leaves less than the whole distance (what its orientation and the fingers account for)
+    assert r["wrist_distance_median_m"] >= r["forward_short_m"] - 0.05
+    assert 0.0 < r["placed_wrist_distance_median_m"] < r["hand_distance_median_m"]
+    assert 0.0 < r["wrist_angle_median_rad"] <= np.pi

@@ -23,7 +23,7 @@ def _ctx(n=2, **over):
            "pre_quat": np.tile([1.0, 0, 0, 0], (n, 2, J, 1)),
            "hand_vel": np.zeros((n, 2, J, 3)),
            "hand_dist": np.zeros((n, 2)), "hand_dist_prev": np.zeros((n, 2)),
-           "obj_pos": np.zeros((n, 3)), "target_pos": np.zeros((n, 3)),
+           "obj_pos": np.zeros((n, 3)), "obj_rise": np.zeros(n), "target_pos": np.zeros((n, 3)),
            "touch": np.zeros((n, 2), bool), "eye": np.zeros((n, 3)),
            "gaze": np.tile([1.0, 0, 0], (n, 1)), "head_z": np.full(n, 1.5),
            "touched": np.zeros(n, bool), "picked": np.ones(n, bool),
@@ -113,6 +113,43 @@ def test_hold_pays_a_stopped_hand_at_its_pregrasp_not_one_sweeping_through():
     ctx["hand_dist"] = np.array([[0.0, 0.1]] * 2)
     ctx["before"][:] = False  # after contact start
     assert tt.hold(ctx) == pytest.approx([0.0, 0.0])
+
+
+def test_wrist_pays_the_wrist_at_its_pregrasp_position_and_orientation():
+    """The wrist alone: fingers pointing at the pre-grasp do not pay it, the wrist's own offset
+    and rotation do (a soft rotation kernel, paying at 1 rad where pregrasp's pays nothing)."""
+    hand = np.zeros((2, 2, J, 3))
+    hand[:, 1, 0, 1] = 0.1  # both envs' right wrists 10 cm off sideways
+    quat = np.tile([1.0, 0, 0, 0], (2, 2, J, 1))
+    quat[1, 1, 0] = [np.cos(0.5), 0.0, 0.0, np.sin(0.5)]  # env 1's right wrist turned 1 rad
+    ctx = _ctx(2, hand_pos=hand, hand_quat=quat, hand_dist=np.array([[0.0, 0.1]] * 2))
+    pos = 0.5 * np.exp(-100 * 0.01)
+    assert tt.wrist(ctx) == pytest.approx([pos + 0.5, pos + 0.5 * np.exp(-2.0)])
+    # the fingers' offset does not count, the unused hand's wrist neither
+    ctx["hand_pos"][:, 1, 1:, 0] = 0.3
+    ctx["hand_pos"][:, 0, 0, 2] = 0.4
+    assert tt.wrist(ctx) == pytest.approx([pos + 0.5, pos + 0.5 * np.exp(-2.0)])
+    # pregrasp pays env 1's fingers' offset and its turned wrist (1 rad on 1 of 16 joints)
+    e_pos = np.mean(np.sum(np.square(ctx["hand_pos"][1, 1]), axis=-1))
+    assert tt.pregrasp(ctx, radius=0.5, k_pos=20.0)[1] == pytest.approx(
+        0.5 * np.exp(-20 * e_pos) + 0.3 * np.exp(-100 / J))
+    ctx["hand_dist"] = np.array([[0.0, 0.6]] * 2)  # beyond the radius
+    assert tt.wrist(ctx) == pytest.approx([0.0, 0.0])
+    ctx["hand_dist"] = np.array([[0.0, 0.1]] * 2)
+    ctx["before"][:] = False  # after contact start
+    assert tt.wrist(ctx) == pytest.approx([0.0, 0.0])
+
+
+def test_grasp_pays_the_correct_hand_holding_and_lifting_while_carrying():
+    ctx = _ctx(4, carry=np.ones(4, bool), before=np.zeros(4, bool),
+               touch=np.array([[False, True], [False, True], [True, False], [False, True]]),
+               obj_rise=np.array([0.0, 0.025, 0.3, 0.1]))
+    # held on the table, half-way up, the wrong hand, lifted past lift_height
+    assert tt.grasp(ctx) == pytest.approx([0.5, 0.75, 0.0, 1.0])
+    ctx["hand_used"][3] = True  # both hands asked for, one holding: nothing
+    assert tt.grasp(ctx)[3] == 0.0
+    ctx["carry"][:] = False  # before or after the carry: nothing
+    assert tt.grasp(ctx) == pytest.approx([0.0] * 4)
 
 
 def test_one_term_function_serves_two_entries_with_its_own_params():

@@ -10,6 +10,7 @@ Context keys (N envs, hand axis [2] = L, R, J = 16 joints per hand: wrist + 15 f
   hand_vel               [N, 2, J, 3] their linear velocities (world, m/s)
   hand_dist, hand_dist_prev  [N, 2]  mean joint distance to the pre-grasp now / a step ago (m)
   obj_pos, target_pos    [N, 3]  object origin and the goal marker (world, m)
+  obj_rise               [N]     the object's height above its start (m)
   touch                  [N, 2] bool  the hand (wrist subtree) touches the object
   eye, gaze              [N, 3]  head camera position and unit viewing direction (world)
   head_z                 [N]     head height (m)
@@ -21,7 +22,7 @@ Context keys (N envs, hand axis [2] = L, R, J = 16 joints per hand: wrist + 15 f
   far_steps              [N] int  consecutive carrying steps with the object far from the marker
 
 Rewards (weights and parameters come from params.yaml; ``docs/tabletop.md`` has the equations):
-approach, pregrasp, hold, object, release, look_at. Terminations: no_contact, late_contact,
+approach, pregrasp, hold, wrist, object, grasp, release, look_at. Terminations: no_contact, late_contact,
 far_from_marker, fallen.
 
 Every term is written against the Python array API (``array_api_compat``): NumPy arrays (the C
@@ -106,6 +107,24 @@ def hold(ctx: dict, radius: float = 0.2, k_pos: float = 100.0, k_vel: float = 10
     return _near_before_start(ctx, xp.exp(-k_pos * e_pos) * xp.exp(-k_vel * e_vel), radius)
 
 
+def wrist(ctx: dict, radius: float = 0.5, w_pos: float = 0.5, w_rot: float = 0.5,
+          k_pos: float = 100.0, k_rot: float = 2.0):
+    """The wrist alone at its pre-grasp, before contact start, per used hand within ``radius``
+    (the hand's mean joint distance): ``w_pos exp(-k_pos |p_w - p^_w|^2) + w_rot exp(-k_rot
+    theta_w^2)``, ``p_w`` the wrist's position (m) and ``theta_w`` its rotation error (rad).
+    ``pregrasp`` averages all 16 joints, so fingers pointing at the target lower its error with
+    the wrist still 13 cm off, and its rotation part (k_rot 100 on the mean over 16 joints)
+    pays nothing beyond ~0.1 rad: the oracle's long run stopped there with the wrist 0.7-1.4
+    rad off (docs/prior.md, "Issue 18, twentieth session")."""
+    xp = array_namespace(ctx["hand_pos"])
+    e_pos = xp.sum(xp.square(ctx["hand_pos"][:, :, 0] - ctx["pre_pos"][:, :, 0]), axis=-1)
+    angle = rot.quat_to_axis_angle(rot.quat_mul(ctx["pre_quat"][:, :, 0],
+                                                rot.quat_conj(ctx["hand_quat"][:, :, 0])))
+    e_rot = xp.sum(xp.square(angle), axis=-1)  # [N, 2]
+    value = w_pos * xp.exp(-k_pos * e_pos) + w_rot * xp.exp(-k_rot * e_rot)
+    return _near_before_start(ctx, value, radius)
+
+
 def correct_touch(touch, hand_used):
     """[N] bool: every used hand touches the object (and at least one hand is used)."""
     xp = array_namespace(touch, hand_used)
@@ -125,6 +144,19 @@ def object_(ctx: dict, k: float = 5.0):
     dist = xp.linalg.vector_norm(ctx["target_pos"] - ctx["obj_pos"], axis=-1)
     held = correct_touch(ctx["touch"], ctx["hand_used"])
     return _where(ctx["carry"], xp.exp(-k * dist) * held, 0.0)
+
+
+def grasp(ctx: dict, lift_height: float = 0.05, w_hold: float = 0.5, w_lift: float = 0.5):
+    """While carrying, the correct hand(s) on the object (``correct_touch``), more the higher
+    it is lifted: ``[held] (w_hold + w_lift min(rise / lift_height, 1))``, ``rise`` the object's
+    height above its start (m). ``object`` pays holding by the distance to the marker
+    (``exp(-5 d)``, about 0.2 at the start of the carry); this pays the hold and the lift
+    themselves (the oracle's long run touched its object in 56 % of its episodes and lifted it
+    in none: docs/prior.md, "Issue 18, twentieth session")."""
+    xp = array_namespace(ctx["obj_pos"])
+    held = _as_float(correct_touch(ctx["touch"], ctx["hand_used"]), ctx["obj_pos"])
+    lift = xp.clip(ctx["obj_rise"] / lift_height, 0.0, 1.0)
+    return _where(ctx["carry"], held * (w_hold + w_lift * lift), 0.0)
 
 
 def release(ctx: dict):
@@ -149,8 +181,8 @@ def look_at(ctx: dict):
     return 1.0 - xp.sqrt(1.0 - cos)
 
 
-REWARD_TERMS = {"approach": approach, "pregrasp": pregrasp, "hold": hold, "object": object_,
-                "release": release, "look_at": look_at}
+REWARD_TERMS = {"approach": approach, "pregrasp": pregrasp, "hold": hold, "wrist": wrist,
+                "object": object_, "grasp": grasp, "release": release, "look_at": look_at}
 
 
 # -- terminations: [N] bool ---------------------------------------------------------------------

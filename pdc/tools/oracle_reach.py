@@ -9,7 +9,11 @@ Each policy runs one episode per env (deterministic actions; the untrained one a
 the prior's mean) to contact start. Printed per policy, and as one JSON line last: the median
 hand-to-pre-grasp distance (m), the wrist's offset forward (mean, m short of the pre-grasp),
 sideways (median absolute) and up (mean, m above it), the share of hands more than 0.10 m
-high, and how far the root moved forward.
+high, and how far the root moved forward; then the distance taken apart (medians): the
+wrist's own distance to its pre-grasp position (m), its rotation error (rad), and the hand's
+distance were its wrist moved onto the pre-grasp's with the hand's orientation and finger pose
+kept (m: what the wrist's orientation and the fingers leave; docs/prior.md, "Issue 18,
+twentieth session").
 """
 
 from __future__ import annotations
@@ -22,6 +26,7 @@ import numpy as np
 import torch
 
 from pdc.config import from_dict
+from pdc.data import rotations as rot
 from pdc.envs.observations import heading_inverse, to_heading
 from pdc.rl.checkpoint import load_checkpoint
 from pdc.train.oracle import (TabletopPaths, TrainOracleConfig, deterministic, make_policy,
@@ -45,12 +50,20 @@ def reach_offsets(env, act, seed: int) -> dict[str, float]:
     wrist = to_heading(q_inv, pre_pos[:, :, 0] - hand_pos[:, :, 0])[used]  # x fwd, y left, z up
     dist = np.linalg.norm(hand_pos - pre_pos, axis=-1).mean(-1)[used]
     moved = to_heading(q_inv, (st.body_pos[:, 0] - root0)[:, None])[:, 0, 0]
+    _, hand_quat, _, pre_quat = env._hand_and_pregrasp(st)
+    turn = rot.quat_to_axis_angle(rot.quat_mul(pre_quat[:, :, 0],
+                                               rot.quat_conj(hand_quat[:, :, 0])))
+    placed = hand_pos - hand_pos[:, :, :1] + pre_pos[:, :, :1]  # the wrist moved onto its target
     return {"hand_distance_median_m": float(np.median(dist)),
             "forward_short_m": float(wrist[:, 0].mean()),
             "sideways_abs_median_m": float(np.median(np.abs(wrist[:, 1]))),
             "up_high_m": float(-wrist[:, 2].mean()),
             "share_high_over_0.1m": float((wrist[:, 2] < -0.1).mean()),
-            "root_forward_m": float(moved.mean())}
+            "root_forward_m": float(moved.mean()),
+            "wrist_distance_median_m": float(np.median(np.linalg.norm(wrist, axis=-1))),
+            "wrist_angle_median_rad": float(np.median(np.linalg.norm(turn, axis=-1)[used])),
+            "placed_wrist_distance_median_m": float(np.median(
+                np.linalg.norm(placed - pre_pos, axis=-1).mean(-1)[used]))}
 
 
 def main(argv: list[str] | None = None) -> int:
