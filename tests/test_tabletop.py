@@ -532,3 +532,12 @@ def test_oracle_reach_reports_where_a_standing_humanoids_hands_stop(inputs):
     assert r["wrist_distance_median_m"] >= r["forward_short_m"] - 0.05
     assert 0.0 < r["placed_wrist_distance_median_m"] < r["hand_distance_median_m"]
     assert 0.0 < r["wrist_angle_median_rad"] <= np.pi
+    # whole episodes: a humanoid standing 0.25-0.45 m back never holds or lifts its object
+    from pdc.tools.oracle_reach import contact_figures
+    env = _env(inputs, n=4, seed=2, latent_basis=8)
+    c = contact_figures(env, lambda o: torch.zeros(len(o), env.act_dim), seed=2)
+    env.close()
+    env.sim.close()
+    assert c["carry_steps"] == env.contact_end - env.contact_start > 0
+    assert c["held_before_start_share"] == c["held_in_carry_share"] == 0.0
+    assert c["held_carry_steps_mean"] == c["rose_2cm_share"] == c["lifted_share"] == 0.0

@@ -167,6 +167,38 @@ def test_cpu_run_train_only_trains_and_writes_no_result_until_run_again(mini_lib
         main(["train_imitator", "--train-only", "--tag", "bad tag"])
 
 
+def test_cpu_run_from_a_checkpoint_starts_an_experiment_there_under_its_own_params(
+        mini_library, tmp_path):
+    """``--from CKPT`` (with ``--tag``): the experiment continues CKPT's weights and iteration
+    count under its own params (a changed sigma, refused by a plain resume); the long run's
+    folder is untouched; without a tag, or from a file that is not a checkpoint, a clear
+    error."""
+    from pdc.rl.checkpoint import latest_checkpoint, load_checkpoint
+    from pdc.tools.cpu_run import run
+    root, params, overrides, out = _long_run_repo(mini_library, tmp_path, {})
+    run("train_imitator", params, overrides, train_only=True, **out)
+    source = latest_checkpoint(root / "checkpoints/phc_x_cpu")
+    lever = tmp_path / "lever.yaml"
+    lever.write_text(yaml.safe_dump({"train_imitator": {
+        "runner": {"iterations": 3}, "ppo": {"action_sigma": 0.05}}}))
+    r = run("train_imitator", params, lever, tag="lever", warm_from=source, train_only=True,
+            **out)
+    assert r["samples"] == 3 * 16 * 8  # CKPT's 2 iterations and one more
+    folder = root / "checkpoints/phc_x_cpu_lever"
+    rows = list(csv.DictReader((folder / "history.csv").open()))
+    assert [int(row["iteration"]) for row in rows] == [3]
+    saved = load_checkpoint(latest_checkpoint(folder))
+    assert saved["iteration"] == 3
+    assert saved["config"]["train_imitator"]["ppo"]["action_sigma"] == 0.05
+    assert latest_checkpoint(root / "checkpoints/phc_x_cpu") == source  # left as it was
+    with pytest.raises(SystemExit, match="only for an experiment"):
+        run("train_imitator", params, lever, warm_from=source, train_only=True, **out)
+    (tmp_path / "junk.pt").write_bytes(b"not a checkpoint")
+    with pytest.raises(SystemExit, match="junk.pt: not a readable checkpoint"):
+        run("train_imitator", params, lever, tag="other", warm_from=tmp_path / "junk.pt",
+            train_only=True, **out)
+
+
 def test_input_fingerprints_follow_weights_and_data_not_reports(tmp_path):
     """A folder's fingerprint changes with its weights, data and scenes, not with the metrics
     or README an evaluation rewrites beside them; a checkpoint without fingerprints (older

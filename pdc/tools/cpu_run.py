@@ -43,15 +43,22 @@ when its own curve is not wanted now; run again without it to write them).
 
 ``--tag NAME`` runs an experiment beside the long run, never over it: every folder and file above
 becomes ``<name>_cpu_<NAME>`` (a lever tried with its own ``--overrides`` file, for example
-100 oracle iterations in 16 basis directions: docs/prior.md, fourteenth session).
+100 oracle iterations in 16 basis directions: docs/prior.md, fourteenth session). With
+``--from CKPT`` (only with ``--tag``) the experiment starts from a checkpoint of the same
+stage, weights, optimizer and iteration count, under its own params: a lever tried from the end
+of a long run (its iterations are the total, CKPT's included; the grasp term from the oracle's
+1,200th iteration: docs/prior.md, twentieth session). Its folder is seeded once, when it has
+no checkpoint; run again, the experiment resumes as any other.
 """
 
 from __future__ import annotations
 
 import argparse
 import csv
+import dataclasses
 import logging
 import os
+import pickle
 import re
 import shlex
 import sys
@@ -64,8 +71,11 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
+import torch  # noqa: E402
+
 from pdc.config import from_dict, load_params  # noqa: E402
 from pdc.io import write_json  # noqa: E402
+from pdc.rl.checkpoint import latest_checkpoint, load_checkpoint  # noqa: E402
 from pdc.tools import oracle_curve, prior_curve  # noqa: E402
 from pdc.tools.imitator_curve import evaluate_checkpoints, panel  # noqa: E402
 from pdc.train.imitator import ImitatorPaths, TrainImitatorConfig, train_imitator  # noqa: E402
@@ -262,9 +272,33 @@ def run_name(spec: LongRun, tag: str = "") -> str:
     return f"{spec.name}_cpu" + (f"_{tag}" if tag else "")
 
 
+CONFIGS = {"train_imitator": TrainImitatorConfig, "distill_prior": DistillPriorConfig,
+           "train_oracle": TrainOracleConfig, "train_tabletop": TrainTabletopConfig}
+
+
+def warm_start(source: Path, stage: str, section: dict, checkpoints: Path) -> None:
+    """Seed the empty experiment folder ``checkpoints`` with the checkpoint ``source`` of
+    ``stage``, its saved params replaced by ``section`` (so the stage resumes it under them;
+    the inputs' fingerprints stay the source's and are still checked). A folder that already
+    holds a checkpoint is left as it is."""
+    if latest_checkpoint(checkpoints) is not None:
+        return
+    try:
+        state = load_checkpoint(source)
+    except (OSError, ValueError, RuntimeError, pickle.UnpicklingError) as err:
+        raise SystemExit(f"cpu_run --from {source}: not a readable checkpoint ({err})") from err
+    if stage not in state.get("config", {}):
+        raise SystemExit(f"cpu_run --from {source}: not a {stage} checkpoint (its config holds "
+                         f"{', '.join(sorted(state.get('config', {}))) or 'nothing'})")
+    state["config"][stage] = dataclasses.asdict(from_dict(CONFIGS[stage], section, stage))
+    checkpoints.mkdir(parents=True, exist_ok=True)
+    torch.save(state, checkpoints / source.name)
+
+
 def run(stage: str, params: Path, overrides: Path, results_dir: Path = Path("docs/results"),
         img_dir: Path = Path("docs/img"), root: Path = Path("."),
-        command: str | None = None, tag: str = "", train_only: bool = False) -> dict:
+        command: str | None = None, tag: str = "", train_only: bool = False,
+        warm_from: Path | None = None) -> dict:
     """Train (or resume) the long run of ``stage`` (or the experiment ``tag`` beside it),
     evaluate its checkpoints, write the result JSON and the curve; returns the result.
     ``train_only``: stop after training (the model folder and its metrics are written, the
@@ -281,6 +315,11 @@ def run(stage: str, params: Path, overrides: Path, results_dir: Path = Path("doc
     section = merge(base[stage], extra.get(stage, {}))
     checkpoints = root / "checkpoints" / name
     model_dir = root / "models" / name
+    if warm_from is not None:
+        if not tag:
+            raise SystemExit("cpu_run --from: only for an experiment (--tag), never over the "
+                             "long run itself")
+        warm_start(Path(warm_from), stage, section, checkpoints)
     metrics = spec.train(section, root, checkpoints, model_dir)
     headline = {k: metrics[k] for k in spec.headline if k in metrics}
     if train_only:
@@ -324,12 +363,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--train-only", action="store_true", help="train (or resume) and stop: "
                         "no checkpoint evaluation, no result file or curve (run again without "
                         "it to write them)")
+    parser.add_argument("--from", dest="warm_from", type=Path, default=None,
+                        help="with --tag: start the experiment from this checkpoint of the "
+                        "stage under the experiment's params")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(message)s")
     command = "python -m pdc.tools.cpu_run " + " ".join(shlex.quote(a) for a in
                                                         (argv if argv is not None else sys.argv[1:]))
     r = run(args.stage, args.params, args.overrides, command=command, tag=args.tag,
-            train_only=args.train_only)
+            train_only=args.train_only, warm_from=args.warm_from)
     if r.get("train_only"):
         print(f"cpu_run {args.stage}: trained, {r['samples']} samples (not evaluated, no result "
               f"file): {r['metrics']}")

@@ -3,7 +3,7 @@ start, in the heading frame, for a trained checkpoint and the untrained policy (
 "Issue 18, ninth session").
 
     python -m pdc.tools.oracle_reach checkpoints/tabletop_state_cpu/ckpt_001500.pt \\
-        [--prior models/pulse_x_cpu] [--envs 32] [--seed 7]
+        [--prior models/pulse_x_cpu] [--envs 32] [--seed 7] [--contact]
 
 Each policy runs one episode per env (deterministic actions; the untrained one acts zero,
 the prior's mean) to contact start. Printed per policy, and as one JSON line last: the median
@@ -13,7 +13,8 @@ high, and how far the root moved forward; then the distance taken apart (medians
 wrist's own distance to its pre-grasp position (m), its rotation error (rad), and the hand's
 distance were its wrist moved onto the pre-grasp's with the hand's orientation and finger pose
 kept (m: what the wrist's orientation and the fingers leave; docs/prior.md, "Issue 18,
-twentieth session").
+twentieth session"). ``--contact`` adds whole episodes: how often the used hands held the
+object before contact start and during the carry, and how often it rose.
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ import torch
 
 from pdc.config import from_dict
 from pdc.data import rotations as rot
+from pdc.envs import tabletop_terms as tt
 from pdc.envs.observations import heading_inverse, to_heading
 from pdc.rl.checkpoint import load_checkpoint
 from pdc.train.oracle import (TabletopPaths, TrainOracleConfig, deterministic, make_policy,
@@ -44,13 +46,12 @@ def reach_offsets(env, act, seed: int) -> dict[str, float]:
         with torch.no_grad():
             obs, *_ = env.step(act(obs))
     st = env.sim.state()
-    hand_pos, _, pre_pos, _ = env._hand_and_pregrasp(st)
+    hand_pos, hand_quat, pre_pos, pre_quat = env._hand_and_pregrasp(st)
     used = env.hand_used()
     q_inv = heading_inverse(st.body_quat[:, 0])
     wrist = to_heading(q_inv, pre_pos[:, :, 0] - hand_pos[:, :, 0])[used]  # x fwd, y left, z up
     dist = np.linalg.norm(hand_pos - pre_pos, axis=-1).mean(-1)[used]
     moved = to_heading(q_inv, (st.body_pos[:, 0] - root0)[:, None])[:, 0, 0]
-    _, hand_quat, _, pre_quat = env._hand_and_pregrasp(st)
     turn = rot.quat_to_axis_angle(rot.quat_mul(pre_quat[:, :, 0],
                                                rot.quat_conj(hand_quat[:, :, 0])))
     placed = hand_pos - hand_pos[:, :, :1] + pre_pos[:, :, :1]  # the wrist moved onto its target
@@ -66,6 +67,37 @@ def reach_offsets(env, act, seed: int) -> dict[str, float]:
                 np.linalg.norm(placed - pre_pos, axis=-1).mean(-1)[used]))}
 
 
+def contact_figures(env, act, seed: int) -> dict[str, float]:
+    """One whole episode per env of ``env`` under ``act`` (``--contact``): the share of
+    episodes whose used hands held the object before contact start, the share holding it during
+    the carry and the mean number of carry steps held (over all episodes), and the share whose
+    object rose more than 2 cm and more than ``lift_height`` above its start."""
+    env.auto_reset = False
+    env.rng = np.random.default_rng(seed)
+    obs = env.reset()
+    n = env.num_envs
+    z0 = env._object_pose(env.sim.state())[0][:, 2].copy()
+    alive = np.ones(n, bool)
+    before, carry, rise = np.zeros(n), np.zeros(n), np.zeros(n)
+    for t in range(1, env.episode_steps + 1):  # the clock after the step
+        with torch.no_grad():
+            obs, _, term, trunc, _ = env.step(act(obs))
+        st = env.sim.state()
+        held = tt.correct_touch(env._touch(st), env.hand_used()) & alive
+        if t < env.contact_start:  # the schedule's phases (schedule.phase_masks)
+            before += held
+        elif t < env.contact_end:
+            carry += held
+        rise = np.where(alive, np.maximum(rise, env._object_pose(st)[0][:, 2] - z0), rise)
+        alive &= ~(np.asarray(term, bool) | np.asarray(trunc, bool))
+    return {"held_before_start_share": float((before > 0).mean()),
+            "held_in_carry_share": float((carry > 0).mean()),
+            "held_carry_steps_mean": float(carry.mean()),
+            "carry_steps": int(env.contact_end - env.contact_start),
+            "rose_2cm_share": float((rise > 0.02).mean()),
+            "lifted_share": float((rise > env.cfg.lift_height).mean())}
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -78,6 +110,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--motions", type=Path, default=Path("data/processed/motions/motions.npz"))
     p.add_argument("--envs", type=int, default=32)
     p.add_argument("--seed", type=int, default=7)
+    p.add_argument("--contact", action="store_true",
+                   help="also run whole episodes: how often the hand holds and lifts the object")
     args = p.parse_args(argv)
     torch.set_num_threads(1)
     state = load_checkpoint(args.checkpoint)
@@ -92,9 +126,13 @@ def main(argv: list[str] | None = None) -> int:
            "untrained": reach_offsets(env, lambda o: torch.zeros(len(o), env.act_dim),
                                       args.seed),
            "trained": reach_offsets(env, deterministic(policy), args.seed)}
+    if args.contact:
+        out["untrained_contact"] = contact_figures(
+            env, lambda o: torch.zeros(len(o), env.act_dim), args.seed)
+        out["trained_contact"] = contact_figures(env, deterministic(policy), args.seed)
     env.close()
     env.sim.close()
-    for name in ("untrained", "trained"):
+    for name in [k for k in out if k.startswith(("untrained", "trained"))]:
         print(name, ", ".join(f"{k} {v:.3f}" for k, v in out[name].items()))
     print(json.dumps(out))
     return 0
