@@ -418,10 +418,10 @@ class TabletopEnv(StartPoses, DeviceArrays):
         used = self.hand_used()
         held = tt.correct_touch(host(touch), used)
         self.touched |= held
-        self.lifted |= tt.picked_up(carry, held, host(obj_pos)[:, 2] - self.obj_start[:, 2],
-                                    self.cfg.lift_height)
-        far = carry & (np.linalg.norm(host(obj_pos) - self.goal, axis=-1)
-                       > self.cfg.far_distance)
+        obj_host = host(obj_pos)
+        rise = obj_host[:, 2] - self.obj_start[:, 2]
+        self.lifted |= tt.picked_up(carry, held, rise, self.cfg.lift_height)
+        far = carry & (np.linalg.norm(obj_host - self.goal, axis=-1) > self.cfg.far_distance)
         self.far_steps = np.where(far, self.far_steps + 1, 0)
         eye, gaze = self._eye_gaze(state)
         T = self._to_task  # the host's bookkeeping in the math's kind (itself on the host)
@@ -430,7 +430,7 @@ class TabletopEnv(StartPoses, DeviceArrays):
                 "pre_quat": pre_quat, "hand_vel": state.body_vel[:, self.scene.hand_body_index],
                 "hand_dist": tt.hand_distance(hand_pos, pre_pos),
                 "hand_dist_prev": T(self.hand_dist_prev), "obj_pos": obj_pos,
-                "obj_rise": obj_pos[:, 2] - T(self.obj_start[:, 2].copy()),
+                "obj_rise": T(rise),
                 "target_pos": T(self.goal.copy()), "touch": touch, "eye": eye, "gaze": gaze,
                 "head_z": state.body_pos[:, HEAD, 2], "touched": T(self.touched.copy()),
                 "picked": T(self.lifted.copy()),

@@ -22,8 +22,8 @@ Context keys (N envs, hand axis [2] = L, R, J = 16 joints per hand: wrist + 15 f
   far_steps              [N] int  consecutive carrying steps with the object far from the marker
 
 Rewards (weights and parameters come from params.yaml; ``docs/tabletop.md`` has the equations):
-approach, pregrasp, hold, wrist, object, grasp, release, look_at. Terminations: no_contact, late_contact,
-far_from_marker, fallen.
+approach, pregrasp, hold, wrist, object, grasp, release, look_at. Terminations: no_contact,
+late_contact, far_from_marker, fallen.
 
 Every term is written against the Python array API (``array_api_compat``): NumPy arrays (the C
 backend, the NumPy results bit for bit) or torch tensors on any device (docs/gpu_backend.md).
@@ -66,6 +66,11 @@ def _mean_square(v):
     return xp.mean(xp.sum(xp.square(v), axis=-1), axis=-1)
 
 
+def _rotation_error(q_target, q):
+    """[..., 3] the rotation vector (axis x angle, rad) from ``q`` to ``q_target`` [..., 4]."""
+    return rot.quat_to_axis_angle(rot.quat_mul(q_target, rot.quat_conj(q)))
+
+
 def _near_before_start(ctx: dict, value, radius: float):
     """[N]: a per-hand ``value`` [N, 2] averaged over the used hands within ``radius`` of their
     pre-grasps, before contact start (0 otherwise): the shape of ``pregrasp`` and ``hold``."""
@@ -88,8 +93,7 @@ def pregrasp(ctx: dict, radius: float = 0.2, w_pos: float = 0.5, w_rot: float = 
     position error (m^2) and ``e_r`` the mean squared joint rotation error (rad^2)."""
     xp = array_namespace(ctx["hand_pos"])
     e_pos = _mean_square(ctx["hand_pos"] - ctx["pre_pos"])
-    angle = rot.quat_to_axis_angle(rot.quat_mul(ctx["pre_quat"],
-                                                rot.quat_conj(ctx["hand_quat"])))
+    angle = _rotation_error(ctx["pre_quat"], ctx["hand_quat"])
     e_rot = xp.mean(xp.square(xp.linalg.vector_norm(angle, axis=-1)), axis=-1)  # [N, 2]
     value = w_pos * xp.exp(-k_pos * e_pos) + w_rot * xp.exp(-k_rot * e_rot)
     return _near_before_start(ctx, value, radius)
@@ -114,12 +118,11 @@ def wrist(ctx: dict, radius: float = 0.5, w_pos: float = 0.5, w_rot: float = 0.5
     theta_w^2)``, ``p_w`` the wrist's position (m) and ``theta_w`` its rotation error (rad).
     ``pregrasp`` averages all 16 joints, so fingers pointing at the target lower its error with
     the wrist still 13 cm off, and its rotation part (k_rot 100 on the mean over 16 joints)
-    pays nothing beyond ~0.1 rad: the oracle's long run stopped there with the wrist 0.7-1.4
+    pays nothing beyond ~0.2 rad: the oracle's long run stopped there with the wrist 0.7-1.4
     rad off (docs/prior.md, "Issue 18, twentieth session")."""
     xp = array_namespace(ctx["hand_pos"])
     e_pos = xp.sum(xp.square(ctx["hand_pos"][:, :, 0] - ctx["pre_pos"][:, :, 0]), axis=-1)
-    angle = rot.quat_to_axis_angle(rot.quat_mul(ctx["pre_quat"][:, :, 0],
-                                                rot.quat_conj(ctx["hand_quat"][:, :, 0])))
+    angle = _rotation_error(ctx["pre_quat"][:, :, 0], ctx["hand_quat"][:, :, 0])
     e_rot = xp.sum(xp.square(angle), axis=-1)  # [N, 2]
     value = w_pos * xp.exp(-k_pos * e_pos) + w_rot * xp.exp(-k_rot * e_rot)
     return _near_before_start(ctx, value, radius)

@@ -106,6 +106,7 @@ class LongRun:
     target: dict[str, tuple[str, float]] | Callable[[dict], dict[str, tuple[str, float]]]
     # metric -> (">=" or "<=", value): the run's goal (or a function of the untrained figures)
     panel: Callable  # (matplotlib axis, x, curve rows, x label): one panel of the curve
+    config: type  # the stage's params dataclass (what its checkpoints keep under the stage)
 
 
 MOTIONS = Path("data/processed/motions/motions.npz")  # dvc.yaml's path, under the root
@@ -199,17 +200,17 @@ RUNS = {"train_imitator": LongRun(
     "phc_x", _train_imitator, _imitator_curve,
     ("success_rate", "mpjpe_mm", "g_mpjpe_mm", "acc_mm_per_frame2", "vel_mm_per_frame",
      "clips"),
-    {"success_rate": (">=", 0.95), "mpjpe_mm": ("<=", 40.0)}, panel),
+    {"success_rate": (">=", 0.95), "mpjpe_mm": ("<=", 40.0)}, panel, TrainImitatorConfig),
     "distill_prior": LongRun(
     "pulse_x", _train_prior, _prior_curve, PRIOR_HEADLINE,
-    {"success_gap": ("<=", 0.10), "mpjpe_gap_mm": ("<=", 25.0)}, panel),
+    {"success_gap": ("<=", 0.10), "mpjpe_gap_mm": ("<=", 25.0)}, panel, DistillPriorConfig),
     "train_oracle": LongRun(
     "tabletop_state", _train_oracle, _oracle_curve, TABLETOP_HEADLINE,
     {"pregrasp_distance_median_m": ("<=", 0.10), "pick_rate": (">", 0.0)},
-    oracle_curve.panel),
+    oracle_curve.panel, TrainOracleConfig),
     "train_tabletop": LongRun(
     "tabletop_stereo", _train_visual, _visual_curve, TABLETOP_HEADLINE, _half_the_untrained,
-    oracle_curve.panel)}
+    oracle_curve.panel, TrainTabletopConfig)}
 
 _OPS = {">=": lambda a, b: a >= b, "<=": lambda a, b: a <= b, ">": lambda a, b: a > b,
         "<": lambda a, b: a < b}
@@ -272,10 +273,6 @@ def run_name(spec: LongRun, tag: str = "") -> str:
     return f"{spec.name}_cpu" + (f"_{tag}" if tag else "")
 
 
-CONFIGS = {"train_imitator": TrainImitatorConfig, "distill_prior": DistillPriorConfig,
-           "train_oracle": TrainOracleConfig, "train_tabletop": TrainTabletopConfig}
-
-
 def warm_start(source: Path, stage: str, section: dict, checkpoints: Path) -> None:
     """Seed the empty experiment folder ``checkpoints`` with the checkpoint ``source`` of
     ``stage``, its saved params replaced by ``section`` (so the stage resumes it under them;
@@ -290,7 +287,7 @@ def warm_start(source: Path, stage: str, section: dict, checkpoints: Path) -> No
     if stage not in state.get("config", {}):
         raise SystemExit(f"cpu_run --from {source}: not a {stage} checkpoint (its config holds "
                          f"{', '.join(sorted(state.get('config', {}))) or 'nothing'})")
-    state["config"][stage] = dataclasses.asdict(from_dict(CONFIGS[stage], section, stage))
+    state["config"][stage] = dataclasses.asdict(from_dict(RUNS[stage].config, section, stage))
     checkpoints.mkdir(parents=True, exist_ok=True)
     torch.save(state, checkpoints / source.name)
 

@@ -27,20 +27,26 @@ import numpy as np
 import torch
 
 from pdc.config import from_dict
-from pdc.data import rotations as rot
 from pdc.envs import tabletop_terms as tt
+from pdc.envs.imitation_terms import body_angle_error
 from pdc.envs.observations import heading_inverse, to_heading
 from pdc.rl.checkpoint import load_checkpoint
 from pdc.train.oracle import (TabletopPaths, TrainOracleConfig, deterministic, make_policy,
                               make_tabletop_env)
 
 
+def _start(env, seed: int):
+    """Reset every env of ``env`` from ``seed``, without the automatic reset of finished
+    episodes: its first observation."""
+    env.auto_reset = False
+    env.rng = np.random.default_rng(seed)
+    return env.reset()
+
+
 def reach_offsets(env, act, seed: int) -> dict[str, float]:
     """One episode per env of ``env`` under ``act`` (obs -> actions) up to contact start:
     the figures of the module docstring."""
-    env.auto_reset = False
-    env.rng = np.random.default_rng(seed)
-    obs = env.reset()
+    obs = _start(env, seed)
     root0 = env.sim.state().body_pos[:, 0].copy()
     for _ in range(env.contact_start):
         with torch.no_grad():
@@ -50,10 +56,9 @@ def reach_offsets(env, act, seed: int) -> dict[str, float]:
     used = env.hand_used()
     q_inv = heading_inverse(st.body_quat[:, 0])
     wrist = to_heading(q_inv, pre_pos[:, :, 0] - hand_pos[:, :, 0])[used]  # x fwd, y left, z up
-    dist = np.linalg.norm(hand_pos - pre_pos, axis=-1).mean(-1)[used]
+    dist = tt.hand_distance(hand_pos, pre_pos)[used]
     moved = to_heading(q_inv, (st.body_pos[:, 0] - root0)[:, None])[:, 0, 0]
-    turn = rot.quat_to_axis_angle(rot.quat_mul(pre_quat[:, :, 0],
-                                               rot.quat_conj(hand_quat[:, :, 0])))
+    turn = body_angle_error(hand_quat[:, :, 0], pre_quat[:, :, 0])[used]
     placed = hand_pos - hand_pos[:, :, :1] + pre_pos[:, :, :1]  # the wrist moved onto its target
     return {"hand_distance_median_m": float(np.median(dist)),
             "forward_short_m": float(wrist[:, 0].mean()),
@@ -62,9 +67,9 @@ def reach_offsets(env, act, seed: int) -> dict[str, float]:
             "share_high_over_0.1m": float((wrist[:, 2] < -0.1).mean()),
             "root_forward_m": float(moved.mean()),
             "wrist_distance_median_m": float(np.median(np.linalg.norm(wrist, axis=-1))),
-            "wrist_angle_median_rad": float(np.median(np.linalg.norm(turn, axis=-1)[used])),
+            "wrist_angle_median_rad": float(np.median(turn)),
             "placed_wrist_distance_median_m": float(np.median(
-                np.linalg.norm(placed - pre_pos, axis=-1).mean(-1)[used]))}
+                tt.hand_distance(placed, pre_pos)[used]))}
 
 
 def contact_figures(env, act, seed: int) -> dict[str, float]:
@@ -72,9 +77,7 @@ def contact_figures(env, act, seed: int) -> dict[str, float]:
     episodes whose used hands held the object before contact start, the share holding it during
     the carry and the mean number of carry steps held (over all episodes), and the share whose
     object rose more than 2 cm and more than ``lift_height`` above its start."""
-    env.auto_reset = False
-    env.rng = np.random.default_rng(seed)
-    obs = env.reset()
+    obs = _start(env, seed)
     n = env.num_envs
     z0 = env._object_pose(env.sim.state())[0][:, 2].copy()
     alive = np.ones(n, bool)
