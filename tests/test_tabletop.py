@@ -14,6 +14,7 @@ from conftest import REPO, kill_after_checkpoint, start_stage
 from test_objects import stage  # noqa: F401  (the shared extract_pregrasps run, built once)
 
 from pdc.config import from_dict
+from pdc.data import rotations as rot
 from pdc.envs.latent import IMITATION_GOAL_DIM, PROPRIO_DIM
 from pdc.envs.tabletop import HEAD, TabletopConfig
 from pdc.envs import residual_basis
@@ -63,6 +64,41 @@ def test_contract_shapes_terms_and_no_nan(inputs):
     assert groups["proprio"].shape == (3, PROPRIO_DIM)
     assert groups["privileged"].shape == (3, 553)
     env.close()
+
+
+def test_observe_pregrasp_adds_each_used_wrists_offset_to_its_pregrasp(inputs):
+    """``observe_pregrasp`` (docs/tabletop.md): 18 privileged dims after the 553, per hand the
+    pre-grasp wrist's position less the wrist's in the heading frame and the pre-grasp wrist's
+    orientation in the wrist's frame; zeros for the unused hand; the same on the device path."""
+    plain, seen = _env(inputs, n=4, seed=3), _env(inputs, n=4, seed=3, observe_pregrasp=True)
+    resident = _env(inputs, n=4, seed=3, observe_pregrasp=True, device_resident=True)
+    assert seen.obs_dim == plain.obs_dim + 18 == PROPRIO_DIM + 571
+    gen = torch.Generator().manual_seed(0)
+    for step in range(3):
+        if step:
+            a = 2.0 * torch.randn(4, seen.act_dim, generator=gen)
+            for env in (plain, seen, resident):
+                env.step(a)
+        priv = seen.observation_groups()["privileged"].numpy()
+        torch.testing.assert_close(resident.observation_groups()["privileged"].cpu(),
+                                   torch.from_numpy(priv), rtol=0, atol=1e-6)
+        np.testing.assert_allclose(priv[:, :553],
+                                   plain.observation_groups()["privileged"].numpy(), atol=1e-6)
+        hand_pos, hand_quat, pre_pos, pre_quat = seen._hand_and_pregrasp(seen.sim.state())
+        blocks = priv[:, 553:].reshape(4, 2, 9)
+        used = seen.hand_used()
+        assert used.any(1).all() and (~used).any()
+        assert (blocks[~used] == 0).all()
+        gap = pre_pos[:, :, 0] - hand_pos[:, :, 0]
+        np.testing.assert_allclose(np.linalg.norm(blocks[..., :3], axis=-1)[used],
+                                   np.linalg.norm(gap, axis=-1)[used], atol=1e-5)
+        np.testing.assert_allclose(blocks[..., 2][used], gap[..., 2][used], atol=1e-5)
+        a, b = blocks[..., 3:6][used], blocks[..., 6:9][used]  # the turn's first two columns
+        turn = np.stack([a, b, np.cross(a, b)], axis=-1)
+        np.testing.assert_allclose(rot.quat_to_matrix(hand_quat[:, :, 0][used]) @ turn,
+                                   rot.quat_to_matrix(pre_quat[:, :, 0][used]), atol=1e-5)
+    for env in (plain, seen, resident):
+        env.close()
 
 
 def test_reset_puts_the_object_on_the_table_and_the_humanoid_in_the_spawn_region(inputs):

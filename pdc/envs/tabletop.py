@@ -11,7 +11,8 @@ and moved every ``goal_period_s``.
 
 Observation groups (``observation_groups``): ``proprio`` [N, 868] (``pdc.envs.latent``), the
 ``privileged`` task state of the oracle [N, 553] (object position, 6-D rotation, BPS code, goal,
-hand commands, future contact schedule; heading frame), and the ``image`` (``render_view``, only
+hand commands, future contact schedule; heading frame; with ``observe_pregrasp`` [N, 571], the
+used wrists' offsets to their pre-grasps added), and the ``image`` (``render_view``, only
 when asked). ``obs`` (the VecEnv observation) is ``concat(proprio, privileged)``: this is the
 state oracle's env; a visual policy reads ``proprio`` and the image only.
 
@@ -94,6 +95,8 @@ class TabletopConfig:
     success_distance: float = 0.25    # m to the marker: the object reached it
     future_step: float = 0.1          # s between the points of the future contact schedule
     device_resident: bool = False     # the step's math in torch on the simulator's device
+    observe_pregrasp: bool = False    # the oracle also reads each used wrist's offset to its
+                                      # pre-grasp (+18 privileged dims; docs/tabletop.md)
     rewards: dict = field(default_factory=_default_rewards)
     terminations: dict = field(default_factory=_default_terminations)
 
@@ -277,8 +280,8 @@ class TabletopEnv(StartPoses, DeviceArrays):
 
     # -- observations --------------------------------------------------------------------------
     def privileged(self, state, ids=None):
-        """[K, 553] float32 the oracle's task state, heading frame, relative to the root (in
-        the state's array kind)."""
+        """[K, 553] float32 the oracle's task state, heading frame, relative to the root ([K, 571]
+        with ``observe_pregrasp``; in the state's array kind)."""
         rows = _rows(ids)
         t, goal = self.t[rows], self._to_task(self.goal[rows])
         k = len(t)
@@ -294,9 +297,22 @@ class TabletopEnv(StartPoses, DeviceArrays):
                                      self.hand_used(ids), self.future_offsets)
         parts = [obj_h, rot_h, self._shape_codes(ids), goal_h, goal_h - obj_h,
                  T(sch.one_hot_commands(self.commands(ids))), T(future.reshape(k, -1))]
+        if getattr(self.cfg, "observe_pregrasp", False):  # the kitchen's config has no such key
+            parts.append(self.pregrasp_offsets(state, ids, q_inv))
         xp = array_namespace(obj_h)
         return xp.astype(xp.concat([xp.astype(p, obj_h.dtype) for p in parts], axis=1),
                          xp.float32)
+
+    def pregrasp_offsets(self, state, ids, q_inv):
+        """[K, 18] per hand (L, R): the pre-grasp wrist's position less the wrist's (heading
+        frame, m) and the pre-grasp wrist's orientation in the wrist's frame (6-D rotation);
+        zeros for a hand the task does not use (``observe_pregrasp``)."""
+        hand_pos, hand_quat, pre_pos, pre_quat = self._hand_and_pregrasp(state, ids)
+        xp = array_namespace(hand_pos)
+        offset = to_heading(q_inv, pre_pos[:, :, 0] - hand_pos[:, :, 0])  # [K, 2, 3]
+        turn = rot6d(rot.quat_mul(rot.quat_conj(hand_quat[:, :, 0]), pre_quat[:, :, 0]))
+        used = xp.astype(self._to_task(self.hand_used(ids)), offset.dtype)[..., None]
+        return xp.reshape(xp.concat([offset, turn], axis=-1) * used, (offset.shape[0], 18))
 
     def target_names(self, ids: np.ndarray) -> np.ndarray:
         """[K] str: the name of each env's target (its object)."""
