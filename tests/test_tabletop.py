@@ -577,3 +577,30 @@ def test_oracle_reach_reports_where_a_standing_humanoids_hands_stop(inputs):
     assert c["carry_steps"] == env.contact_end - env.contact_start > 0
     assert c["held_before_start_share"] == c["held_in_carry_share"] == 0.0
     assert c["held_carry_steps_mean"] == c["rose_2cm_share"] == c["lifted_share"] == 0.0
+
+
+def test_reach_plan_searches_from_one_start_and_reports_the_nearest_plan(inputs, capsys):
+    """``pdc.tools.reach_plan`` (docs/prior.md): every env starts alike, so the zero plan
+    lands every hand at one distance and the search's first mean plan (zero) reproduces it;
+    the best plan is no farther than the zero plan, and the CLI prints it as JSON."""
+    from pdc.tools.reach_plan import main, rollout
+    env = _env(inputs, n=4, seed=0, latent_basis=8, spawn_y="hand")
+    zero = rollout(env, np.zeros((4, 2, env.act_dim)), seed=3)
+    again = rollout(env, np.zeros((4, 2, env.act_dim)), seed=3)
+    moved = rollout(env, 3.0 * np.random.default_rng(0).standard_normal((4, 2, env.act_dim)),
+                    seed=3)
+    env.close()
+    env.sim.close()
+    np.testing.assert_allclose(zero["distance"], zero["distance"][0], rtol=0, atol=1e-9)
+    np.testing.assert_array_equal(again["distance"], zero["distance"])
+    assert np.ptp(moved["distance"]) > 1e-4  # different plans, different hands
+    assert (zero["closest"] <= zero["distance"] + 1e-12).all()
+    assert main(["--prior", str(inputs.prior), "--basis", "8", "--scene", str(inputs.scene),
+                 "--objects", str(inputs.objects), "--pregrasps", str(inputs.pregrasps),
+                 "--motions", str(inputs.motions), "--seed", "3", "--segments", "2",
+                 "--iterations", "2", "--population", "4", "--elites", "2"]) == 0
+    out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert out["history"][0]["mean_plan_m"] == pytest.approx(out["zero_plan_m"], abs=1e-9)
+    assert out["best_m"] <= out["zero_plan_m"] and out["best_closest_m"] <= out["best_m"] + 1e-9
+    assert out["zero_plan_m"] == pytest.approx(float(zero["distance"][0]), abs=1e-9)
+    assert len(out["history"]) == 2 and out["object"] in env.scene.grasps.objects
