@@ -101,6 +101,48 @@ def test_observe_pregrasp_adds_each_used_wrists_offset_to_its_pregrasp(inputs):
         env.close()
 
 
+def test_action_repeat_holds_each_action_and_sums_its_steps(inputs):
+    """``action_repeat`` k (docs/tabletop.md): one decision is k control steps of the same
+    action, as k steps of a k = 1 env; rewards and terms sum up to an episode's end, the
+    metrics average, and once an episode ended inside a decision its new one gets the zero
+    action; ``final_obs`` and the ended episodes' results are the ending step's."""
+    k = 4  # no contact ends every episode at step 75, the third step of the 19th decision
+    one, held = _env(inputs, n=3, seed=4), _env(inputs, n=3, seed=4, action_repeat=k)
+    one.reset(), held.reset()
+    gen = torch.Generator().manual_seed(0)
+    ends = 0
+    for _ in range(20):
+        a = 2.0 * torch.randn(3, held.act_dim, generator=gen)
+        obs, rew, term, trunc, info = held.step(a)
+        ended, total, final = torch.zeros(3, dtype=torch.bool), torch.zeros(3), None
+        terms, results = {}, []
+        for _ in range(k):
+            o, r, te, tr, i1 = one.step(torch.where(ended.unsqueeze(-1), 0.0, a))
+            total += r * ~ended
+            for name, v in i1["reward_terms"].items():
+                terms[name] = terms.get(name, 0.0) + v * ~ended
+            now = (te | tr) & ~ended
+            final = i1["final_obs"] if final is None else torch.where(
+                (~ended).unsqueeze(-1), i1["final_obs"], final)
+            results.append(i1["episode_metrics"]["pregrasp_distance_m"])
+            ended |= now
+        torch.testing.assert_close(obs, o, rtol=0, atol=0)
+        torch.testing.assert_close(rew, total, rtol=0, atol=1e-6)
+        torch.testing.assert_close(info["final_obs"], final, rtol=0, atol=0)
+        assert torch.equal(term | trunc, ended)
+        for name, v in terms.items():
+            torch.testing.assert_close(info["reward_terms"][name], v, rtol=0, atol=1e-6)
+        torch.testing.assert_close(sum(info["reward_terms"].values()), rew, rtol=0, atol=1e-5)
+        torch.testing.assert_close(info["episode_metrics"]["pregrasp_distance_m"],
+                                   torch.cat(results), rtol=0, atol=0, equal_nan=True)
+        ends += int(ended.sum())
+    assert ends == 3 and (held.t == 80 - 75).all()  # each ended once, one step into the next
+    with pytest.raises(ValueError, match="action_repeat"):
+        _env(inputs, n=1, action_repeat=0)
+    for env in (one, held):
+        env.close()
+
+
 def test_reset_puts_the_object_on_the_table_and_the_humanoid_in_the_spawn_region(inputs):
     env = _env(inputs, n=4)
     env.reset()
@@ -505,11 +547,13 @@ def test_reward_terms_and_terminations_agree_on_numpy_and_torch(inputs, dtype):
     ctx["before"] = np.array([True, True, False, False, False, False])  # every phase present
     ctx["carry"] = np.array([False, False, True, True, False, False])
     ctx["after"] = ~ctx["before"] & ~ctx["carry"]
+    ctx["since_start"] = np.array([-2, -1, 0, 0, 1, 2])  # arrive pays at 0
     t_ctx = to_torch(ctx, dtype)
     for registry, kind in ((tt.REWARD_TERMS, "tabletop"), (kt.REWARD_TERMS, "kitchen")):
         for name, fn in registry.items():
             assert_same(fn(t_ctx), fn(ctx), dtype, f"{kind} {name}")
     assert np.abs(tt.look_at(ctx)).max() > 0 and np.abs(tt.pregrasp(ctx, radius=9.0)).max() > 0
+    assert (tt.arrive(ctx)[2:4] > 0).all()
     config = {"no_contact": {"grace_steps": 1}, "late_contact": {"grace_steps": 0},
               "far_from_marker": {"max_steps": 0}, "fallen": {"min_head_height": 1.7}}
     want, got = tt.terminations(config, ctx), tt.terminations(config, t_ctx)

@@ -140,6 +140,19 @@ def test_wrist_pays_the_wrist_at_its_pregrasp_position_and_orientation():
     assert tt.wrist(ctx) == pytest.approx([0.0, 0.0])
 
 
+def test_arrive_pays_once_at_contact_start_by_the_used_hands_distance():
+    """Only the contact-start step pays, by the used hands' mean distance there; the unused
+    hand's distance does not count."""
+    dist = np.array([[0.5, 0.1], [0.0, 0.05], [0.0, 0.0]])  # left unused in every env
+    ctx = _ctx(3, hand_dist=dist, since_start=np.array([0, 0, -1]))
+    assert tt.arrive(ctx) == pytest.approx([np.exp(-1.0), np.exp(-0.25), 0.0])
+    assert tt.arrive(ctx, k_pos=400.0)[:2] == pytest.approx([np.exp(-4.0), np.exp(-1.0)])
+    ctx["hand_used"] = np.array([[True, True]] * 3)
+    assert tt.arrive(ctx)[0] == pytest.approx(np.exp(-100 * 0.3 ** 2))
+    ctx["since_start"] = np.array([1, 5, -10])  # after (or long before) contact start
+    assert (tt.arrive(ctx) == 0).all()
+
+
 def test_grasp_pays_the_correct_hand_holding_and_lifting_while_carrying():
     ctx = _ctx(4, carry=np.ones(4, bool), before=np.zeros(4, bool),
                touch=np.array([[False, True], [False, True], [True, False], [False, True]]),

@@ -97,6 +97,8 @@ class TabletopConfig:
     device_resident: bool = False     # the step's math in torch on the simulator's device
     observe_pregrasp: bool = False    # the oracle also reads each used wrist's offset to its
                                       # pre-grasp (+18 privileged dims; docs/tabletop.md)
+    action_repeat: int = 1            # control steps each action is held for (one decision:
+                                      # rewards summed; docs/tabletop.md)
     rewards: dict = field(default_factory=_default_rewards)
     terminations: dict = field(default_factory=_default_terminations)
 
@@ -112,6 +114,9 @@ class TabletopEnv(StartPoses, DeviceArrays):
         if cfg.spawn_y not in ("region", "hand"):
             raise ValueError(f"spawn_y must be 'region' or 'hand', not {cfg.spawn_y!r}")
         self._init_task(cfg, scene, library, sim, rng, latent)
+        if not 1 <= cfg.action_repeat < self.contact_start:  # an episode ends once a decision
+            raise ValueError(f"action_repeat must be in [1, {self.contact_start}) (the steps "
+                             f"to contact start), not {cfg.action_repeat}")
         self.goal_period = max(1, cfg.steps(cfg.goal_period_s, sim.dt))
         self._init_state()
         self.obs_dim = int(self.observe().shape[1])
@@ -384,6 +389,44 @@ class TabletopEnv(StartPoses, DeviceArrays):
         return state, ctx, reward, terminated, info
 
     def step(self, actions):
+        """One decision: the action held for ``action_repeat`` control steps (``_step`` each).
+        An env's reward and terms are summed up to the step its episode ended; from then on,
+        within the decision, its new episode gets the zero action (the prior's mean). The
+        returned observation is the last step's, ``final_obs`` the ending step's for an env
+        that ended (every env's last step otherwise), ``episode_metrics`` every ended episode,
+        ``metrics`` the mean over the steps."""
+        k = getattr(self.cfg, "action_repeat", 1)  # the kitchen's config has no such key
+        if k == 1:
+            return self._step(actions)
+        actions = torch.as_tensor(actions)
+        ended = reward = terminated = truncated = final = None
+        terms, metrics, episodes = {}, {}, {}
+        for _ in range(k):
+            a = actions if ended is None else torch.where(
+                ended.to(actions.device).unsqueeze(-1), 0.0, actions)
+            obs, r, te, tr, info = self._step(a)
+            if ended is None:
+                ended, terminated, truncated = (torch.zeros_like(te) for _ in range(3))
+                reward, final = torch.zeros_like(r), info["final_obs"]
+            keep = (~ended).to(r.dtype)
+            reward = reward + r * keep
+            for name, v in info["reward_terms"].items():
+                terms[name] = terms.get(name, 0.0) + v * keep
+            for name, v in info["metrics"].items():
+                metrics[name] = metrics.get(name, 0.0) + v / k
+            for name, v in info["episode_metrics"].items():
+                episodes.setdefault(name, []).append(v)
+            now = (te | tr) & ~ended
+            terminated = torch.where(now, te, terminated)
+            truncated = torch.where(now, tr, truncated)
+            final = torch.where((~ended).unsqueeze(-1), info["final_obs"], final)
+            ended = ended | now
+        info = {"reward_terms": terms, "metrics": metrics, "final_obs": final,
+                "episode_metrics": {n: torch.cat(v) for n, v in episodes.items()}}
+        return obs, reward, terminated, truncated, info
+
+    def _step(self, actions):
+        """One control step (the VecEnv step when ``action_repeat`` is 1)."""
         state, ctx, reward, terminated, info = self._simulate(actions)
         truncated = ~terminated & (self.t >= self.episode_steps)
         self.tracker.update(self._host_ctx(ctx), self.t, self.contact_start,

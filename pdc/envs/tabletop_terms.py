@@ -22,7 +22,7 @@ Context keys (N envs, hand axis [2] = L, R, J = 16 joints per hand: wrist + 15 f
   far_steps              [N] int  consecutive carrying steps with the object far from the marker
 
 Rewards (weights and parameters come from params.yaml; ``docs/tabletop.md`` has the equations):
-approach, pregrasp, hold, wrist, object, grasp, release, look_at. Terminations: no_contact,
+approach, pregrasp, hold, wrist, arrive, object, grasp, release, look_at. Terminations: no_contact,
 late_contact, far_from_marker, fallen.
 
 Every term is written against the Python array API (``array_api_compat``): NumPy arrays (the C
@@ -128,6 +128,16 @@ def wrist(ctx: dict, radius: float = 0.5, w_pos: float = 0.5, w_rot: float = 0.5
     return _near_before_start(ctx, value, radius)
 
 
+def arrive(ctx: dict, k_pos: float = 100.0):
+    """At the contact-start step only, once per episode: ``exp(-k_pos d^2)``, ``d`` the used
+    hands' mean joint distance to their pre-grasps (m), the figure the oracle is measured by
+    (``pregrasp_distance_m``). The terms before it pay every step on the way; this pays where
+    the hands are when the grasp is due (0.37 at 0.1 m, 0.78 at 0.05 m at ``k_pos`` 100)."""
+    d = mean_used(ctx["hand_dist"], ctx["hand_used"])
+    xp = array_namespace(d)
+    return _where(ctx["since_start"] == 0, xp.exp(-k_pos * d * d), 0.0)
+
+
 def correct_touch(touch, hand_used):
     """[N] bool: every used hand touches the object (and at least one hand is used)."""
     xp = array_namespace(touch, hand_used)
@@ -185,7 +195,8 @@ def look_at(ctx: dict):
 
 
 REWARD_TERMS = {"approach": approach, "pregrasp": pregrasp, "hold": hold, "wrist": wrist,
-                "object": object_, "grasp": grasp, "release": release, "look_at": look_at}
+                "arrive": arrive, "object": object_, "grasp": grasp, "release": release,
+                "look_at": look_at}
 
 
 # -- terminations: [N] bool ---------------------------------------------------------------------
