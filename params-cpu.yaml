@@ -35,6 +35,10 @@ train_oracle:               # through models/pulse_x_cpu (the prior's long run),
     lr_max: 0.0003          # KL rose to 0.04: docs/prior.md, fifteenth and nineteenth sessions)
     action_sigma_final: 0.4 # the exploration std 1.0 -> 0.4 by the last iteration (docs/rl.md;
                             # fixed at 1.0 the 600-iteration run ended at 0.189 m, 0.151 at 300)
+    noise_correlation: 0.9  # AR(1) exploration noise, about 10 steps (docs/rl.md): from one
+                            # fixed start, 200 iterations bring the hand to 0.047 m at contact
+                            # start (white noise: 0.108; open-loop search: 0.037; docs/prior.md,
+                            # twenty-first session)
   runner:
     iterations: 1200        # 2.46M samples (30x the mini run): ~65 min alone on 2 cores, ~72
     save_every: 100         # with the evaluation of its 12 checkpoints (docs/prior.md,

@@ -23,7 +23,7 @@ def _ctx(n=2, **over):
            "pre_quat": np.tile([1.0, 0, 0, 0], (n, 2, J, 1)),
            "hand_vel": np.zeros((n, 2, J, 3)),
            "hand_dist": np.zeros((n, 2)), "hand_dist_prev": np.zeros((n, 2)),
-           "obj_pos": np.zeros((n, 3)), "obj_rise": np.zeros(n), "target_pos": np.zeros((n, 3)),
+           "obj_pos": np.zeros((n, 3)), "obj_rise": np.zeros(n), "obj_shift": np.zeros((n, 3)), "target_pos": np.zeros((n, 3)),
            "touch": np.zeros((n, 2), bool), "eye": np.zeros((n, 3)),
            "gaze": np.tile([1.0, 0, 0], (n, 1)), "head_z": np.full(n, 1.5),
            "touched": np.zeros(n, bool), "picked": np.ones(n, bool),
@@ -151,6 +151,15 @@ def test_arrive_pays_once_at_contact_start_by_the_used_hands_distance():
     assert tt.arrive(ctx)[0] == pytest.approx(np.exp(-100 * 0.3 ** 2))
     ctx["since_start"] = np.array([1, 5, -10])  # after (or long before) contact start
     assert (tt.arrive(ctx) == 0).all()
+
+
+def test_undisturbed_pays_the_object_left_where_it_was_put_before_contact_start():
+    shift = np.array([[0.0, 0.0, 0.0], [0.1, 0.0, 0.0], [0.0, 0.06, -0.08]])
+    ctx = _ctx(3, obj_shift=shift)
+    assert tt.undisturbed(ctx) == pytest.approx([1.0, np.exp(-1.0), np.exp(-1.0)])
+    assert tt.undisturbed(ctx, k_pos=25.0)[1] == pytest.approx(np.exp(-0.25))
+    ctx["before"][:] = False  # from contact start on the object is meant to move
+    assert (tt.undisturbed(ctx) == 0).all()
 
 
 def test_grasp_pays_the_correct_hand_holding_and_lifting_while_carrying():

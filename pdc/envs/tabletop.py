@@ -489,7 +489,7 @@ class TabletopEnv(StartPoses, DeviceArrays):
                 "pre_quat": pre_quat, "hand_vel": state.body_vel[:, self.scene.hand_body_index],
                 "hand_dist": tt.hand_distance(hand_pos, pre_pos),
                 "hand_dist_prev": T(self.hand_dist_prev), "obj_pos": obj_pos,
-                "obj_rise": T(rise),
+                "obj_rise": T(rise), "obj_shift": T(obj_host - self.obj_start),
                 "target_pos": T(self.goal.copy()), "touch": touch, "eye": eye, "gaze": gaze,
                 "head_z": state.body_pos[:, HEAD, 2], "touched": T(self.touched.copy()),
                 "picked": T(self.lifted.copy()),

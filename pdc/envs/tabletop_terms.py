@@ -11,6 +11,7 @@ Context keys (N envs, hand axis [2] = L, R, J = 16 joints per hand: wrist + 15 f
   hand_dist, hand_dist_prev  [N, 2]  mean joint distance to the pre-grasp now / a step ago (m)
   obj_pos, target_pos    [N, 3]  object origin and the goal marker (world, m)
   obj_rise               [N]     the object's height above its start (m)
+  obj_shift              [N, 3]  the object's displacement from its start (world, m)
   touch                  [N, 2] bool  the hand (wrist subtree) touches the object
   eye, gaze              [N, 3]  head camera position and unit viewing direction (world)
   head_z                 [N]     head height (m)
@@ -22,7 +23,7 @@ Context keys (N envs, hand axis [2] = L, R, J = 16 joints per hand: wrist + 15 f
   far_steps              [N] int  consecutive carrying steps with the object far from the marker
 
 Rewards (weights and parameters come from params.yaml; ``docs/tabletop.md`` has the equations):
-approach, pregrasp, hold, wrist, arrive, object, grasp, release, look_at. Terminations: no_contact,
+approach, pregrasp, hold, wrist, arrive, undisturbed, object, grasp, release, look_at. Terminations: no_contact,
 late_contact, far_from_marker, fallen.
 
 Every term is written against the Python array API (``array_api_compat``): NumPy arrays (the C
@@ -138,6 +139,16 @@ def arrive(ctx: dict, k_pos: float = 100.0):
     return _where(ctx["since_start"] == 0, xp.exp(-k_pos * d * d), 0.0)
 
 
+def undisturbed(ctx: dict, k_pos: float = 100.0):
+    """Before contact start: ``exp(-k_pos |p_obj - p_obj,0|^2)``, the object still where it
+    was put (0.37 at 0.1 m at ``k_pos`` 100). A hand that reaches its pre-grasp early and
+    lingers there pushes or tips the object, and the pre-grasp goes with it (docs/prior.md,
+    twenty-first session)."""
+    xp = array_namespace(ctx["obj_shift"])
+    value = xp.exp(-k_pos * xp.sum(xp.square(ctx["obj_shift"]), axis=-1))
+    return _where(ctx["before"], value, 0.0)
+
+
 def correct_touch(touch, hand_used):
     """[N] bool: every used hand touches the object (and at least one hand is used)."""
     xp = array_namespace(touch, hand_used)
@@ -195,8 +206,8 @@ def look_at(ctx: dict):
 
 
 REWARD_TERMS = {"approach": approach, "pregrasp": pregrasp, "hold": hold, "wrist": wrist,
-                "arrive": arrive, "object": object_, "grasp": grasp, "release": release,
-                "look_at": look_at}
+                "arrive": arrive, "undisturbed": undisturbed, "object": object_, "grasp": grasp,
+                "release": release, "look_at": look_at}
 
 
 # -- terminations: [N] bool ---------------------------------------------------------------------
