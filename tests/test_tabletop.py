@@ -143,6 +143,31 @@ def test_action_repeat_holds_each_action_and_sums_its_steps(inputs):
         env.close()
 
 
+def test_fixed_start_repeats_the_first_start_and_keeps_it_in_checkpoints(inputs):
+    """``fixed_start`` (the smallest task, docs/tabletop.md): every env and every later
+    episode starts as the env's first start did; a checkpoint carries that start, so a resumed
+    env does not draw a new one."""
+    env = _env(inputs, n=3, seed=6, fixed_start=True)
+    env.reset()
+    first = env.sim.state()
+    assert (first.qpos == first.qpos[:1]).all() and (env.obj == env.obj[0]).all()
+    for _ in range(env.contact_start + 15):  # no contact: every episode ends and restarts
+        env.step(torch.zeros(3, env.act_dim))
+    assert (env.t == 0).all()
+    np.testing.assert_allclose(env.sim.state().qpos, first.qpos, atol=1e-12)
+    snap = env.state_dict()
+    env.close()
+    other = _env(inputs, n=3, seed=99, fixed_start=True)
+    other.load_state_dict(snap)
+    other._reset_envs(np.arange(3))  # after a resume: the checkpoint's start, not a new draw
+    np.testing.assert_allclose(other.sim.state().qpos, first.qpos, atol=1e-12)
+    fresh = _env(inputs, n=3, seed=99, fixed_start=True)
+    fresh.reset()
+    assert not np.allclose(fresh.sim.state().qpos, first.qpos)  # another seed, another start
+    for e in (other, fresh):
+        e.close()
+
+
 def test_reset_puts_the_object_on_the_table_and_the_humanoid_in_the_spawn_region(inputs):
     env = _env(inputs, n=4)
     env.reset()

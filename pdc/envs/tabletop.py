@@ -99,6 +99,8 @@ class TabletopConfig:
                                       # pre-grasp (+18 privileged dims; docs/tabletop.md)
     action_repeat: int = 1            # control steps each action is held for (one decision:
                                       # rewards summed; docs/tabletop.md)
+    fixed_start: bool = False         # every episode from the env's first start (object,
+                                      # pose, spawn): the smallest task (docs/tabletop.md)
     rewards: dict = field(default_factory=_default_rewards)
     terminations: dict = field(default_factory=_default_terminations)
 
@@ -172,6 +174,7 @@ class TabletopEnv(StartPoses, DeviceArrays):
         self.obj = np.zeros(n, np.int64)  # object index
         self.goal = np.zeros((n, 3))
         self.obj_start = np.zeros((n, 3))
+        self._fixed: dict | None = None  # fixed_start: the first start drawn
         self.hand_dist_prev = np.zeros((n, 2))
         self.far_steps = np.zeros(n, np.int64)
         self.touched = np.zeros(n, bool)
@@ -218,11 +221,28 @@ class TabletopEnv(StartPoses, DeviceArrays):
         self._new_goal(ids)
         self.far_steps[ids] = 0
         self.touched[ids] = self.lifted[ids] = False
+        if cfg.fixed_start:
+            self._repeat_first_start(ids)
         state = self._state().rows(ids)
         self.hand_dist_prev[ids] = host(tt.hand_distance(
             *self._hand_and_pregrasp(state, ids)[::2]))
         self.tracker.start(ids, self.obj_start[ids, 2])
         return state
+
+    _FIXED_KEYS = ("obj", "seq", "goal", "obj_start", "targets")
+
+    def _repeat_first_start(self, ids: np.ndarray) -> None:
+        """``fixed_start``: the first start this env drew (its row ``ids[0]``, kept in
+        checkpoints) replaces the starts just drawn for ``ids``."""
+        if self._fixed is None:
+            i, st = int(ids[0]), self.sim.state()
+            self._fixed = {"qpos": st.qpos[i].copy(), "qvel": st.qvel[i].copy(),
+                           **{k: np.array(host(getattr(self, k))[i]) for k in self._FIXED_KEYS}}
+        f = self._fixed
+        for key in self._FIXED_KEYS:
+            getattr(self, key)[ids] = self._to_task(f[key]) if key == "targets" else f[key]
+        self.sim.reset(ids, np.repeat(f["qpos"][None], ids.size, 0),
+                       np.repeat(f["qvel"][None], ids.size, 0))
 
     def _new_goal(self, ids: np.ndarray) -> None:
         cfg, sc = self.cfg, self.scene
@@ -505,8 +525,12 @@ class TabletopEnv(StartPoses, DeviceArrays):
         state = self.sim.state()
         arrays = {k: host(getattr(self, k)) for k in self._STATE_KEYS}
         arrays.update(qpos=state.qpos, qvel=state.qvel)
-        return {"arrays": {k: torch.from_numpy(np.array(v)) for k, v in arrays.items()},
-                "tracker": self.tracker.state_dict()}
+        out = {"arrays": {k: torch.from_numpy(np.array(v)) for k, v in arrays.items()},
+               "tracker": self.tracker.state_dict()}
+        if getattr(self, "_fixed", None) is not None:
+            out["fixed_start"] = {k: torch.from_numpy(np.array(v)) for k, v in
+                                  self._fixed.items()}
+        return out
 
     def load_state_dict(self, d: dict) -> None:
         a = d["arrays"]
@@ -520,6 +544,8 @@ class TabletopEnv(StartPoses, DeviceArrays):
         self.sim.reset(np.arange(self.num_envs), np.asarray(a["qpos"]), np.asarray(a["qvel"]))
         self.sim.set_targets(self.targets)
         self.tracker.load_state_dict(d["tracker"])
+        if "fixed_start" in d:
+            self._fixed = {k: np.asarray(v) for k, v in d["fixed_start"].items()}
         self._proprio = None
 
     def close(self) -> None:
