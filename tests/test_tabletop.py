@@ -653,7 +653,7 @@ def test_reach_plan_searches_from_one_start_and_reports_the_nearest_plan(inputs,
     lands every hand at one distance and the search's first mean plan (zero) reproduces it;
     the best plan is no farther than the zero plan, and the CLI prints it as JSON."""
     from pdc.tools.reach_plan import main, rollout
-    env = _env(inputs, n=4, seed=0, latent_basis=8, spawn_y="hand")
+    env = _env(inputs, n=4, seed=0, latent_basis=8, spawn_y="hand", fixed_start=True)
     zero = rollout(env, np.zeros((4, 2, env.act_dim)), seed=3)
     again = rollout(env, np.zeros((4, 2, env.act_dim)), seed=3)
     moved = rollout(env, 3.0 * np.random.default_rng(0).standard_normal((4, 2, env.act_dim)),

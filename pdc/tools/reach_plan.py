@@ -5,8 +5,8 @@ session").
     python -m pdc.tools.reach_plan [--prior models/pulse_x_cpu] [--basis 16] [--seed 1] \\
         [--segments 6] [--iterations 25] [--population 64] [--elites 8]
 
-Every env of one tabletop env starts from the same start (the first env's of a reset from
-``--seed``: object, standing pose, spawn). A plan is ``--segments`` actions in the prior's
+Every env of one tabletop env starts from the same start (``env.fixed_start``: the first
+env's of a reset from ``--seed``: object, standing pose, spawn). A plan is ``--segments`` actions in the prior's
 residual basis, each held for an equal share of the steps to contact start; the search samples
 ``--population`` plans around its mean (the first row is the mean itself), keeps the
 ``--elites`` nearest (a fallen humanoid counts 1 m farther), and refits the mean and spread.
@@ -34,31 +34,19 @@ from pdc.train.oracle import TabletopPaths, make_tabletop_env
 FALL_Z = 0.6  # m: a pelvis below this at contact start is a fall
 
 
-def fixed_start(env, seed: int) -> None:
-    """Reset every env of ``env`` to the first env's start of a reset from ``seed`` (no
-    automatic reset afterwards)."""
+def _start(env, seed: int) -> None:
+    """Reset ``env`` (built with ``fixed_start``: every env from the first env's start) from
+    ``seed``, so each rollout also meets the same later goals; no automatic reset."""
     env.auto_reset = False
     env.rng = np.random.default_rng(seed)
     env.reset()
-    st = env.sim.state()
-    n = env.num_envs
-    for key in ("t", "seq", "obj", "goal", "obj_start", "far_steps", "touched", "lifted",
-                "targets"):
-        value = getattr(env, key)
-        value[:] = value[:1]
-    ids = np.arange(n)
-    env.sim.reset(ids, np.repeat(st.qpos[:1], n, 0), np.repeat(st.qvel[:1], n, 0))
-    state = env.sim.state()
-    env.hand_dist_prev[:] = tt.hand_distance(*env._hand_and_pregrasp(state)[::2])
-    env.tracker.start(ids, env.obj_start[:, 2])
-    env.observe()
 
 
 def rollout(env, plans: np.ndarray, seed: int) -> dict[str, np.ndarray]:
     """Run ``plans`` [num_envs, segments, act_dim] from the fixed start to contact start: per
     plan the used hands' distance to their pre-grasps at contact start and at its closest
     (m), and the pelvis height at contact start."""
-    fixed_start(env, seed)
+    _start(env, seed)
     steps, segments = env.contact_start, plans.shape[1]
     closest = np.full(env.num_envs, np.inf)
     used = env.hand_used()
@@ -125,7 +113,7 @@ def main(argv: list[str] | None = None) -> int:
     torch.set_num_threads(1)
     inputs = TabletopPaths(scene=args.scene, objects=args.objects, pregrasps=args.pregrasps,
                            motions=args.motions, prior=args.prior)
-    cfg = TabletopConfig(latent_basis=args.basis, spawn_y=args.spawn_y)
+    cfg = TabletopConfig(latent_basis=args.basis, spawn_y=args.spawn_y, fixed_start=True)
     env = make_tabletop_env(cfg, args.population, args.substeps, 1, args.seed, inputs)
     out = search(env, args.seed, args.segments, args.iterations, args.elites,
                  np.random.default_rng(args.search_seed))
