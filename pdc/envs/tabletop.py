@@ -40,6 +40,7 @@ from pdc.data.motionlib import STANDING_SPEED, MotionLibrary
 from pdc.envs import schedule as sch
 from pdc.envs import tabletop_terms as tt
 from pdc.envs.arrays import DeviceArrays, as_tensor, host
+from pdc.envs.decisions import held_step
 from pdc.envs.latent import LatentActions, proprioception_of
 from pdc.envs.observations import heading_inverse, rot6d, to_heading
 from pdc.envs.tabletop_episodes import EpisodeTracker
@@ -111,6 +112,9 @@ class TabletopConfig:
 class TabletopEnv(StartPoses, DeviceArrays):
     """Batched tabletop env over a ``Simulator`` of ``scene.model`` (the VecEnv contract)."""
 
+    observe_pregrasp = False  # the tabletop's config switches (the kitchen keeps these: its
+    action_repeat = 1         # config has neither)
+
     def __init__(self, cfg: TabletopConfig, scene: TabletopScene, library: MotionLibrary,
                  sim: Simulator, rng: np.random.Generator, latent: LatentActions | None = None):
         if cfg.spawn_y not in ("region", "hand"):
@@ -120,6 +124,7 @@ class TabletopEnv(StartPoses, DeviceArrays):
             raise ValueError(f"action_repeat must be in [1, {self.contact_start}) (the steps "
                              f"to contact start), not {cfg.action_repeat}")
         self.goal_period = max(1, cfg.steps(cfg.goal_period_s, sim.dt))
+        self.observe_pregrasp, self.action_repeat = cfg.observe_pregrasp, cfg.action_repeat
         self._init_state()
         self.obs_dim = int(self.observe().shape[1])
 
@@ -229,21 +234,6 @@ class TabletopEnv(StartPoses, DeviceArrays):
         self.tracker.start(ids, self.obj_start[ids, 2])
         return state
 
-    _FIXED_KEYS = ("obj", "seq", "goal", "obj_start", "targets")
-
-    def _repeat_first_start(self, ids: np.ndarray) -> None:
-        """``fixed_start``: the first start this env drew (its row ``ids[0]``, kept in
-        checkpoints) replaces the starts just drawn for ``ids``."""
-        if self._fixed is None:
-            i, st = int(ids[0]), self.sim.state()
-            self._fixed = {"qpos": st.qpos[i].copy(), "qvel": st.qvel[i].copy(),
-                           **{k: np.array(host(getattr(self, k))[i]) for k in self._FIXED_KEYS}}
-        f = self._fixed
-        for key in self._FIXED_KEYS:
-            getattr(self, key)[ids] = self._to_task(f[key]) if key == "targets" else f[key]
-        self.sim.reset(ids, np.repeat(f["qpos"][None], ids.size, 0),
-                       np.repeat(f["qvel"][None], ids.size, 0))
-
     def _new_goal(self, ids: np.ndarray) -> None:
         cfg, sc = self.cfg, self.scene
         k = ids.size
@@ -322,7 +312,7 @@ class TabletopEnv(StartPoses, DeviceArrays):
                                      self.hand_used(ids), self.future_offsets)
         parts = [obj_h, rot_h, self._shape_codes(ids), goal_h, goal_h - obj_h,
                  T(sch.one_hot_commands(self.commands(ids))), T(future.reshape(k, -1))]
-        if getattr(self.cfg, "observe_pregrasp", False):  # the kitchen's config has no such key
+        if self.observe_pregrasp:
             parts.append(self.pregrasp_offsets(state, ids, q_inv))
         xp = array_namespace(obj_h)
         return xp.astype(xp.concat([xp.astype(p, obj_h.dtype) for p in parts], axis=1),
@@ -409,41 +399,9 @@ class TabletopEnv(StartPoses, DeviceArrays):
         return state, ctx, reward, terminated, info
 
     def step(self, actions):
-        """One decision: the action held for ``action_repeat`` control steps (``_step`` each).
-        An env's reward and terms are summed up to the step its episode ended; from then on,
-        within the decision, its new episode gets the zero action (the prior's mean). The
-        returned observation is the last step's, ``final_obs`` the ending step's for an env
-        that ended (every env's last step otherwise), ``episode_metrics`` every ended episode,
-        ``metrics`` the mean over the steps."""
-        k = getattr(self.cfg, "action_repeat", 1)  # the kitchen's config has no such key
-        if k == 1:
-            return self._step(actions)
-        actions = torch.as_tensor(actions)
-        ended = reward = terminated = truncated = final = None
-        terms, metrics, episodes = {}, {}, {}
-        for _ in range(k):
-            a = actions if ended is None else torch.where(
-                ended.to(actions.device).unsqueeze(-1), 0.0, actions)
-            obs, r, te, tr, info = self._step(a)
-            if ended is None:
-                ended, terminated, truncated = (torch.zeros_like(te) for _ in range(3))
-                reward, final = torch.zeros_like(r), info["final_obs"]
-            keep = (~ended).to(r.dtype)
-            reward = reward + r * keep
-            for name, v in info["reward_terms"].items():
-                terms[name] = terms.get(name, 0.0) + v * keep
-            for name, v in info["metrics"].items():
-                metrics[name] = metrics.get(name, 0.0) + v / k
-            for name, v in info["episode_metrics"].items():
-                episodes.setdefault(name, []).append(v)
-            now = (te | tr) & ~ended
-            terminated = torch.where(now, te, terminated)
-            truncated = torch.where(now, tr, truncated)
-            final = torch.where((~ended).unsqueeze(-1), info["final_obs"], final)
-            ended = ended | now
-        info = {"reward_terms": terms, "metrics": metrics, "final_obs": final,
-                "episode_metrics": {n: torch.cat(v) for n, v in episodes.items()}}
-        return obs, reward, terminated, truncated, info
+        """One decision: the action held for ``action_repeat`` control steps
+        (``pdc.envs.decisions.held_step``; one ``_step`` when it is 1)."""
+        return held_step(self._step, actions, self.action_repeat)
 
     def _step(self, actions):
         """One control step (the VecEnv step when ``action_repeat`` is 1)."""

@@ -1,7 +1,8 @@
 """The tabletop task's episode starts (``TabletopEnv`` and the kitchen's ``KitchenEnv`` mix
 them in): standing library frames as humanoid starts, turned to a heading and moved to a spawn
 point; objects at their GRAB resting orientation turned so the pre-grasp faces the humanoid;
-object positions on the table."""
+object positions on the table; the fixed start (``fixed_start``: every episode from the env's
+first start, the smallest task)."""
 
 from __future__ import annotations
 
@@ -9,13 +10,31 @@ import numpy as np
 
 from pdc.data import rotations as rot
 from pdc.data.motionlib import MotionLibrary
+from pdc.envs.arrays import host
 from pdc.envs.observations import heading_inverse
 from pdc.sim.frames import free_qvel_from_world
 
 
 class StartPoses:
     """Needs ``cfg.standing_speed``, ``_starts`` (``_standing_frames``' result), ``qpos0``,
-    ``hq`` / ``hv`` (the humanoid's qpos / qvel slices), ``sim`` and ``scene.grasps``."""
+    ``hq`` / ``hv`` (the humanoid's qpos / qvel slices), ``sim`` and ``scene.grasps``; the
+    fixed start (``_repeat_first_start``) also the episode arrays of ``_FIXED_KEYS``,
+    ``_to_task`` and ``_fixed`` (None until the first start is kept)."""
+
+    _FIXED_KEYS = ("obj", "seq", "goal", "obj_start", "targets")
+
+    def _repeat_first_start(self, ids: np.ndarray) -> None:
+        """``fixed_start``: the first start this env drew (its row ``ids[0]``, kept in
+        checkpoints) replaces the starts just drawn for ``ids``."""
+        if self._fixed is None:
+            i, st = int(ids[0]), self.sim.state()
+            self._fixed = {"qpos": st.qpos[i].copy(), "qvel": st.qvel[i].copy(),
+                           **{k: np.array(host(getattr(self, k))[i]) for k in self._FIXED_KEYS}}
+        f = self._fixed
+        for key in self._FIXED_KEYS:
+            getattr(self, key)[ids] = self._to_task(f[key]) if key == "targets" else f[key]
+        self.sim.reset(ids, np.repeat(f["qpos"][None], ids.size, 0),
+                       np.repeat(f["qvel"][None], ids.size, 0))
 
     def _standing_frames(self, lib: MotionLibrary) -> dict[str, np.ndarray]:
         f = lib.frames
