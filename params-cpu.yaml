@@ -32,8 +32,8 @@ train_oracle:               # through models/pulse_x_cpu (the prior's long run),
     lr: 0.0003              # adapted per epoch toward KL 0.02, within [1e-6, 3e-4] (KL 0.03:
     desired_kl: 0.02        # 0.034-0.044 and clip 0.31-0.35, and the median rose after 300;
     lr_min: 0.000001        # a 1e-5 floor held the lr in 73 % of the iterations and KL at 0.05,
-    lr_max: 0.0003          # clip 0.43 by the end; there KL 0.02 needs 3e-6: docs/prior.md,
-                            # fifteenth, nineteenth and twenty-second sessions)
+    lr_max: 0.0003          # clip 0.4 by the end; there KL 0.02 needs 3-5e-6, pdc.tools.kl_probe:
+                            # docs/prior.md, fifteenth, nineteenth and twenty-second sessions)
     action_sigma_final: 0.4 # the exploration std 1.0 -> 0.4 by the last iteration (docs/rl.md;
                             # fixed at 1.0 the 600-iteration run ended at 0.189 m, 0.151 at 300)
     noise_correlation: 0.9  # AR(1) exploration noise, about 10 steps (docs/rl.md): from one

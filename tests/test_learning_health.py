@@ -4,6 +4,7 @@ normaliser's floor and the defaults of the clips."""
 from __future__ import annotations
 
 import csv
+import math
 import logging
 
 import pytest
@@ -112,3 +113,28 @@ def test_defaults_do_not_distort_the_update():
     """PHC's recipe: no value clip, a gradient clip far above a unit norm."""
     cfg = PPOConfig()
     assert cfg.clip_value is False and cfg.max_grad_norm >= 50
+
+
+def test_kl_probe_measures_each_rate_from_one_state_and_leaves_the_learner_as_it_was():
+    """``pdc.rl.kl_probe`` (docs/rl.md): at lr 0 the update moves nothing (KL exactly 0), the
+    KL grows with the rate, the rate read off for a KL lies between the probed rates around
+    it, and the learner afterwards updates exactly as if it had never been probed."""
+    from pdc.rl.kl_probe import kl_by_lr, lr_for_kl
+    cfg = PPOConfig(horizon=8, lr=1e-4, epochs=2, minibatches=2, action_sigma=0.05,
+                    desired_kl=0.02, lr_min=1e-6)
+    ppo = _rollout_ppo(cfg)
+    reference = _rollout_ppo(cfg)
+    rows = kl_by_lr(ppo, [0.0, 1e-5, 1e-4, 1e-3])
+    assert rows[0]["approx_kl"] == 0.0 and rows[0]["clip_fraction"] == 0.0
+    kls = [r["approx_kl"] for r in rows]
+    assert kls[1] < kls[2] < kls[3], kls
+    mid = math.sqrt(kls[1] * kls[2])
+    assert 1e-5 < lr_for_kl(rows, mid) < 1e-4
+    assert lr_for_kl(rows, 10 * kls[3]) is None  # beyond every probed rate
+    assert ppo.lr == cfg.lr and ppo.cfg.desired_kl == 0.02
+    after, expected = ppo.update(), reference.update()  # the probe left no trace
+    assert after == expected
+    for a, b in zip(ppo.model.state_dict().values(), reference.model.state_dict().values()):
+        torch.testing.assert_close(a, b, rtol=0, atol=0)
+    with pytest.raises(RuntimeError, match="collected rollout"):
+        kl_by_lr(ppo, [1e-5])  # the update consumed the rollout

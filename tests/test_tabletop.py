@@ -673,3 +673,35 @@ def test_reach_plan_searches_from_one_start_and_reports_the_nearest_plan(inputs,
     assert out["best_m"] <= out["zero_plan_m"] and out["best_closest_m"] <= out["best_m"] + 1e-9
     assert out["zero_plan_m"] == pytest.approx(float(zero["distance"][0]), abs=1e-9)
     assert len(out["history"]) == 2 and out["object"] in env.scene.grasps.objects
+
+
+def test_kl_probe_resumes_an_oracle_checkpoint_and_probes_its_update(inputs, tmp_path, capsys):
+    """``pdc.tools.kl_probe`` (docs/rl.md): a tiny oracle checkpoint (its config names its
+    inputs) is resumed, one rollout collected and the update run at each rate: no move at lr
+    0, more KL at a larger rate, the checkpoint's held lr reported; a folder without a
+    checkpoint is named in the error."""
+    import dataclasses as dc
+    from pdc.rl.runner import Runner
+    from pdc.tools.kl_probe import main
+    from pdc.train.oracle import TrainOracleConfig, make_policy
+    cfg = from_dict(TrainOracleConfig, {
+        "num_envs": 2, "num_threads": 1, "env": {"latent_basis": 8},
+        "model": {"actor_hidden": [16], "critic_hidden": [16]},
+        "ppo": {"horizon": 4, "minibatches": 2, "epochs": 1, "desired_kl": 0.02},
+        "runner": {"iterations": 1, "progress": False}})
+    env = make_tabletop_env(cfg.env, cfg.num_envs, cfg.substeps, 1, 0, inputs)
+    policy = make_policy(cfg, env.obs_dim, env.act_dim)
+    ck = tmp_path / "ck"
+    Runner(env, policy, cfg.ppo, cfg.runner, ck,
+           config={"train_oracle": dc.asdict(cfg),
+                   "inputs": {k: str(v) for k, v in dc.asdict(inputs).items()}}).learn()
+    env.close()
+    env.sim.close()
+    assert main([str(ck), "--lrs", "0,1e-4,1e-2", "--threads", "1"]) == 0
+    out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert out["iteration"] == 1 and out["samples_per_update"] == 8
+    kls = [r["approx_kl"] for r in out["rows"]]
+    assert kls[0] == 0.0 and 0.0 < kls[1] < kls[2], kls
+    assert 0 < out["held_lr"] <= cfg.ppo.lr_max
+    with pytest.raises(SystemExit, match="no checkpoint"):
+        main([str(tmp_path), "--lrs", "0"])
