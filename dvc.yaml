@@ -245,6 +245,7 @@ stages:
       - pdc/train/provenance.py
       - pdc/envs/tabletop.py
       - pdc/envs/tabletop_starts.py
+      - pdc/envs/decisions.py
       - pdc/envs/tabletop_scene.py
       - pdc/envs/tabletop_terms.py
       - pdc/envs/tabletop_episodes.py
@@ -325,6 +326,7 @@ stages:
       - pdc/train/provenance.py
       - pdc/envs/tabletop.py
       - pdc/envs/tabletop_starts.py
+      - pdc/envs/decisions.py
       - pdc/envs/tabletop_scene.py
       - pdc/envs/tabletop_terms.py
       - pdc/envs/tabletop_episodes.py
@@ -414,6 +416,7 @@ stages:
       - pdc/envs/multi_scene.py
       - pdc/envs/tabletop.py
       - pdc/envs/tabletop_starts.py
+      - pdc/envs/decisions.py
       - pdc/envs/tabletop_scene.py
       - pdc/envs/tabletop_terms.py
       - pdc/envs/tabletop_episodes.py
