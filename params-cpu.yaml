@@ -29,11 +29,13 @@ train_oracle:               # through models/pulse_x_cpu (the prior's long run),
                                                        # with it 13 cm and 0.7-1.4 rad off
                                                        # (docs/prior.md, twentieth session)
   ppo:
-    lr: 0.0003              # adapted per epoch toward KL 0.02, within [1e-6, 3e-4] (KL 0.03:
+    lr: 0.0003              # adapted per epoch toward KL 0.02, within [1e-5, 3e-4] (KL 0.03:
     desired_kl: 0.02        # 0.034-0.044 and clip 0.31-0.35, and the median rose after 300;
-    lr_min: 0.000001        # a 1e-5 floor held the lr in 73 % of the iterations and KL at 0.05,
-    lr_max: 0.0003          # clip 0.4 by the end; there KL 0.02 needs 3-5e-6, pdc.tools.kl_probe:
-                            # docs/prior.md, fifteenth, nineteenth and twenty-second sessions)
+    lr_min: 0.00001         # a 5e-5 floor held the lr in 48 % of the iterations from ~800 while
+    lr_max: 0.0003          # KL rose to 0.04. This floor holds it in 73 %, KL 0.03 -> 0.05; a
+                            # 1e-6 floor kept KL at 0.03 and clip at 0.28 over 1,500 iterations
+                            # and ended at 0.146 m: docs/prior.md, fifteenth, nineteenth and
+                            # twenty-second sessions)
     action_sigma_final: 0.4 # the exploration std 1.0 -> 0.4 by the last iteration (docs/rl.md;
                             # fixed at 1.0 the 600-iteration run ended at 0.189 m, 0.151 at 300)
     noise_correlation: 0.9  # AR(1) exploration noise, about 10 steps (docs/rl.md): from one
@@ -41,9 +43,9 @@ train_oracle:               # through models/pulse_x_cpu (the prior's long run),
                             # start (white noise: 0.108; open-loop search: 0.037; docs/prior.md,
                             # twenty-first session)
   runner:
-    iterations: 1500        # 3.07M samples (38x the mini run): ~85 min alone on 2 cores, ~95
-    save_every: 100         # with the evaluation of its 15 checkpoints (docs/prior.md,
-    keep_checkpoints: 20    # nineteenth and twenty-second sessions)
+    iterations: 1200        # 2.46M samples (30x the mini run): ~65 min alone on 2 cores, ~72
+    save_every: 100         # with the evaluation of its 12 checkpoints (docs/prior.md,
+    keep_checkpoints: 20    # nineteenth session)
 train_tabletop:             # the visual policy (stereo 80x80), through models/pulse_x_cpu in its
   num_envs: 32              # residual basis, as the oracle's long run (params.yaml: the task and
   eval_rounds: 2            # action space are the oracle's); 64 evaluation episodes
