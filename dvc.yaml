@@ -246,6 +246,7 @@ stages:
       - pdc/envs/tabletop.py
       - pdc/envs/tabletop_starts.py
       - pdc/envs/decisions.py
+      - pdc/envs/tabletop_config.py
       - pdc/envs/tabletop_scene.py
       - pdc/envs/tabletop_terms.py
       - pdc/envs/tabletop_episodes.py
@@ -327,6 +328,7 @@ stages:
       - pdc/envs/tabletop.py
       - pdc/envs/tabletop_starts.py
       - pdc/envs/decisions.py
+      - pdc/envs/tabletop_config.py
       - pdc/envs/tabletop_scene.py
       - pdc/envs/tabletop_terms.py
       - pdc/envs/tabletop_episodes.py
@@ -417,6 +419,7 @@ stages:
       - pdc/envs/tabletop.py
       - pdc/envs/tabletop_starts.py
       - pdc/envs/decisions.py
+      - pdc/envs/tabletop_config.py
       - pdc/envs/tabletop_scene.py
       - pdc/envs/tabletop_terms.py
       - pdc/envs/tabletop_episodes.py

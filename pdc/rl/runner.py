@@ -107,9 +107,10 @@ class Runner:
         return ckpt.save_checkpoint(self.checkpoint_dir, self.iteration, self.state(),
                                     self.cfg.keep_checkpoints, SHARED)
 
-    def resume(self) -> Path | None:
-        """Load the newest checkpoint of ``checkpoint_dir`` if there is one; its path."""
-        path = ckpt.latest_checkpoint(self.checkpoint_dir)
+    def resume(self, path: str | Path | None = None) -> Path | None:
+        """Load ``path``, by default the newest checkpoint of ``checkpoint_dir`` if there is
+        one; its path."""
+        path = ckpt.latest_checkpoint(self.checkpoint_dir) if path is None else Path(path)
         if path is None:
             return None
         s = ckpt.load_resume_state(path, self.ppo.device, SHARED)

@@ -19,7 +19,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import os
 import tempfile
 from pathlib import Path
 
@@ -45,25 +44,28 @@ def _checkpoint_file(path: Path) -> Path:
     return path
 
 
-def probe(checkpoint: Path, lrs: list[float], inputs: TabletopPaths | None = None,
+def probe(checkpoint: Path, lrs: list[float], paths: dict[str, Path] | None = None,
           threads: int = 2, seed: int = 0) -> dict:
-    """The figures of the module docstring for ``checkpoint`` (a train_oracle checkpoint)."""
+    """The figures of the module docstring for ``checkpoint`` (a train_oracle checkpoint);
+    ``paths``: inputs named instead of the checkpoint's own (scene, objects, ...)."""
     path = _checkpoint_file(checkpoint)
-    state = load_checkpoint(path)
-    config = state.get("config", {})
+    config = load_checkpoint(path).get("config", {})
     if "train_oracle" not in config:
         raise SystemExit(f"{path}: not a train_oracle checkpoint (its config has no "
                          "train_oracle section)")
     cfg = from_dict(TrainOracleConfig, config["train_oracle"], f"{path}: train_oracle")
-    if inputs is None:
-        inputs = TabletopPaths(**{k: Path(v) for k, v in config["inputs"].items()})
+    given = {**{k: Path(v) for k, v in config.get("inputs", {}).items()}, **(paths or {})}
+    missing = [f.name for f in dataclasses.fields(TabletopPaths) if f.name not in given]
+    if missing:
+        raise SystemExit(f"{path}: no {', '.join(missing)} in its config; name them")
+    inputs = TabletopPaths(**{f.name: given[f.name] for f in dataclasses.fields(TabletopPaths)})
     torch.set_num_threads(threads)
     env = make_tabletop_env(cfg.env, cfg.num_envs, cfg.substeps, threads, seed, inputs)
     policy = make_policy(cfg, env.obs_dim, env.act_dim)
-    with tempfile.TemporaryDirectory() as tmp:  # the runner resumes from its folder's newest
-        os.symlink(path.resolve(), Path(tmp) / path.name)
+    with tempfile.TemporaryDirectory() as tmp:  # an empty folder: the runner writes nothing
         runner = Runner(env, policy, cfg.ppo, dataclasses.replace(cfg.runner, progress=False),
                         tmp, device=getattr(env, "device", "cpu"))
+        runner.resume(path)
     held_lr = runner.ppo.lr
     sigma = runner.ppo.set_sigma_progress(runner.iteration / cfg.runner.iterations)
     if runner.obs is None:
@@ -97,17 +99,9 @@ def main(argv: list[str] | None = None) -> int:
         lrs = [float(x) for x in args.lrs.split(",") if x.strip()]
     except ValueError:
         raise SystemExit(f"--lrs {args.lrs!r}: not a comma-separated list of numbers")
-    named = {k: getattr(args, k) for k in ("scene", "objects", "pregrasps", "motions", "prior")}
-    inputs = None
-    if any(v is not None for v in named.values()):
-        base = load_checkpoint(_checkpoint_file(args.checkpoint)).get("config", {})
-        given = {k: Path(v) for k, v in base.get("inputs", {}).items()}
-        missing = [k for k, v in named.items() if v is None and k not in given]
-        if missing:
-            raise SystemExit(f"{args.checkpoint}: no {', '.join(missing)} in its config; "
-                             "name them")
-        inputs = TabletopPaths(**{**given, **{k: v for k, v in named.items() if v is not None}})
-    out = probe(args.checkpoint, lrs, inputs, args.threads, args.seed)
+    named = {k: getattr(args, k) for k in ("scene", "objects", "pregrasps", "motions", "prior")
+             if getattr(args, k) is not None}
+    out = probe(args.checkpoint, lrs, named, args.threads, args.seed)
     print(f"{out['checkpoint']}: iteration {out['iteration']}, std {out['action_sigma']:.3f}, "
           f"lr held {out['held_lr']:.2e}")
     for r in out["rows"]:
