@@ -202,3 +202,22 @@ def test_annealed_sigma_goes_linearly_and_is_logged(tmp_path):
     fixed.learn()
     assert "policy/action_sigma" not in read_history(tmp_path / "fixed" / "history.csv")[0]
     assert torch.allclose(fixed.ppo.model.action_std, torch.tensor([PPO_CFG.action_sigma]))
+
+
+class SliderEnvWithProgress(SliderEnv):
+    """Records the progress the runner hands an env's curriculum (``set_progress``)."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.progress: list[float] = []
+
+    def set_progress(self, progress):
+        self.progress.append(progress)
+
+
+def test_runner_tells_the_env_its_progress_each_iteration(tmp_path):
+    """An env with ``set_progress`` (the tabletop's start curriculum) hears iteration /
+    iterations before its first reset and before each iteration's rollout."""
+    runner = make(SliderEnvWithProgress, 4, tmp_path, "progress", save_every=100)
+    runner.learn()
+    assert runner.env.progress == [0.0, 0.0, 0.25, 0.5, 0.75]

@@ -168,6 +168,56 @@ def test_fixed_start_repeats_the_first_start_and_keeps_it_in_checkpoints(inputs)
         e.close()
 
 
+def _kept_start(env, pool) -> np.ndarray:
+    """[num_envs] the kept start each env's episode began from (-1: none of them)."""
+    q = env.sim.state().qpos
+    same = np.abs(q[:, None] - pool["qpos"][None]).max(-1) < 1e-9  # [envs, kept]
+    return np.where(same.any(1), same.argmax(1), -1)
+
+
+def test_start_curriculum_grows_its_pool_of_kept_starts_then_draws_fresh(inputs):
+    """``start_pool`` (docs/tabletop.md): episodes share ``start_pool`` kept starts at progress
+    0, more as the progress grows (geometrically to ``start_pool_last`` at
+    ``start_pool_until``), fresh draws from then on; the pool is kept in checkpoints; an
+    evaluation runs the full task and leaves the progress and the pool as they were."""
+    from pdc.eval.tabletop import run_episodes
+    cfg = dict(start_pool=2, start_pool_last=8, start_pool_until=0.5)
+    env = _env(inputs, n=6, seed=6, **cfg)
+    env.set_progress(0.0)
+    env.reset()
+    pool = env._start_pool
+    assert len(pool["obj"]) == 2
+    kept = _kept_start(env, pool)
+    assert set(kept) == {0, 1}  # two kept starts shared by the six envs
+    np.testing.assert_array_equal(env.obj, pool["obj"][kept])
+    np.testing.assert_allclose(env.goal, pool["goal"][kept])
+    env.set_progress(0.25)  # 2 * (8 / 2) ** 0.5 = 4 kept starts
+    assert env._pool_size() == 4
+    env.reset()
+    assert len(env._start_pool["obj"]) == 4 and (_kept_start(env, env._start_pool) >= 0).all()
+    run_episodes(env, lambda o: torch.zeros(o.shape[0], env.act_dim), rounds=1, seed=3)
+    assert env.start_progress == 0.25 and len(env._start_pool["obj"]) == 4
+    snap = env.state_dict()
+    other = _env(inputs, n=6, seed=99, **cfg)
+    other.load_state_dict(snap)
+    other.set_progress(0.25)
+    other._reset_envs(np.arange(6))  # after a resume: the checkpoint's pool, not new draws
+    np.testing.assert_array_equal(other._start_pool["qpos"], env._start_pool["qpos"])
+    assert (_kept_start(other, other._start_pool) >= 0).all()
+    for progress in (0.5, None):  # the full task: fresh draws, the pool left alone
+        env.set_progress(progress)
+        assert env._pool_size() == 0
+        env.reset()
+        assert (_kept_start(env, env._start_pool) == -1).all()
+        assert len(env._start_pool["obj"]) == 4
+    with pytest.raises(ValueError, match="start curriculum"):
+        _env(inputs, n=1, start_pool=4, start_pool_last=2)
+    with pytest.raises(ValueError, match="start curriculum"):
+        _env(inputs, n=1, start_pool=4, start_pool_until=0.0)
+    for e in (env, other):
+        e.close()
+
+
 def test_reset_puts_the_object_on_the_table_and_the_humanoid_in_the_spawn_region(inputs):
     env = _env(inputs, n=4)
     env.reset()

@@ -68,6 +68,11 @@ class TabletopEnv(StartPoses, DeviceArrays):
         if not 1 <= cfg.action_repeat < self.contact_start:  # an episode ends once a decision
             raise ValueError(f"action_repeat must be in [1, {self.contact_start}) (the steps "
                              f"to contact start), not {cfg.action_repeat}")
+        if cfg.start_pool < 0 or not 0 < cfg.start_pool_until <= 1 or (
+                cfg.start_pool and cfg.start_pool_last < cfg.start_pool):
+            raise ValueError(f"the start curriculum needs start_pool >= 0, start_pool_last >= "
+                             f"start_pool and start_pool_until in (0, 1], not {cfg.start_pool}, "
+                             f"{cfg.start_pool_last}, {cfg.start_pool_until}")
         self.goal_period = max(1, cfg.steps(cfg.goal_period_s, sim.dt))
         self.observe_pregrasp, self.action_repeat = cfg.observe_pregrasp, cfg.action_repeat
         self._init_state()
@@ -124,7 +129,7 @@ class TabletopEnv(StartPoses, DeviceArrays):
         self.obj = np.zeros(n, np.int64)  # object index
         self.goal = np.zeros((n, 3))
         self.obj_start = np.zeros((n, 3))
-        self._fixed: dict | None = None  # fixed_start: the first start drawn
+        self._start_pool: dict | None = None  # kept starts (fixed_start, start_pool)
         self.hand_dist_prev = np.zeros((n, 2))
         self.far_steps = np.zeros(n, np.int64)
         self.touched = np.zeros(n, bool)
@@ -171,8 +176,9 @@ class TabletopEnv(StartPoses, DeviceArrays):
         self._new_goal(ids)
         self.far_steps[ids] = 0
         self.touched[ids] = self.lifted[ids] = False
-        if cfg.fixed_start:
-            self._repeat_first_start(ids)
+        n = self._pool_size()
+        if n:
+            self._start_from_pool(ids, n)
         state = self._state().rows(ids)
         self.hand_dist_prev[ids] = host(tt.hand_distance(
             *self._hand_and_pregrasp(state, ids)[::2]))
@@ -430,9 +436,9 @@ class TabletopEnv(StartPoses, DeviceArrays):
         arrays.update(qpos=state.qpos, qvel=state.qvel)
         out = {"arrays": {k: torch.from_numpy(np.array(v)) for k, v in arrays.items()},
                "tracker": self.tracker.state_dict()}
-        if self._fixed is not None:
-            out["fixed_start"] = {k: torch.from_numpy(np.array(v)) for k, v in
-                                  self._fixed.items()}
+        if self._start_pool is not None:
+            out["start_pool"] = {k: torch.from_numpy(np.array(v)) for k, v in
+                                 self._start_pool.items()}
         return out
 
     def load_state_dict(self, d: dict) -> None:
@@ -447,8 +453,10 @@ class TabletopEnv(StartPoses, DeviceArrays):
         self.sim.reset(np.arange(self.num_envs), np.asarray(a["qpos"]), np.asarray(a["qvel"]))
         self.sim.set_targets(self.targets)
         self.tracker.load_state_dict(d["tracker"])
-        if "fixed_start" in d:
-            self._fixed = {k: np.asarray(v) for k, v in d["fixed_start"].items()}
+        if "start_pool" in d:
+            self._start_pool = {k: np.asarray(v) for k, v in d["start_pool"].items()}
+        elif "fixed_start" in d:  # older checkpoints: the one fixed start, unbatched
+            self._start_pool = {k: np.asarray(v)[None] for k, v in d["fixed_start"].items()}
         self._proprio = None
 
     def close(self) -> None:

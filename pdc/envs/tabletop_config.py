@@ -57,6 +57,10 @@ class TabletopConfig:
                                       # rewards summed; docs/tabletop.md)
     fixed_start: bool = False         # every episode from the env's first start (object,
                                       # pose, spawn): the smallest task (docs/tabletop.md)
+    start_pool: int = 0               # >0, the start curriculum: training episodes share this
+    start_pool_last: int = 1024       # many kept starts at first, growing geometrically to
+    start_pool_until: float = 0.5     # start_pool_last, then fresh draws from this fraction of
+                                      # the run (evaluations: fresh; docs/tabletop.md)
     rewards: dict = field(default_factory=_default_rewards)
     terminations: dict = field(default_factory=_default_terminations)
 

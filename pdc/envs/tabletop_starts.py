@@ -1,8 +1,9 @@
 """The tabletop task's episode starts (``TabletopEnv`` and the kitchen's ``KitchenEnv`` mix
 them in): standing library frames as humanoid starts, turned to a heading and moved to a spawn
 point; objects at their GRAB resting orientation turned so the pre-grasp faces the humanoid;
-object positions on the table; the fixed start (``fixed_start``: every episode from the env's
-first start, the smallest task)."""
+object positions on the table; kept starts: the fixed start (``fixed_start``: every episode
+from the env's first start, the smallest task) and the start curriculum (``start_pool``: a
+pool of kept starts growing to fresh draws over training)."""
 
 from __future__ import annotations
 
@@ -18,23 +19,51 @@ from pdc.sim.frames import free_qvel_from_world
 class StartPoses:
     """Needs ``cfg.standing_speed``, ``_starts`` (``_standing_frames``' result), ``qpos0``,
     ``hq`` / ``hv`` (the humanoid's qpos / qvel slices), ``sim`` and ``scene.grasps``; the
-    fixed start (``_repeat_first_start``) also the episode arrays of ``_FIXED_KEYS``,
-    ``_to_task`` and ``_fixed`` (None until the first start is kept)."""
+    kept starts (``_start_from_pool``) also ``rng``, the episode arrays of ``_POOL_KEYS``,
+    ``_to_task`` and ``_start_pool`` (None until a start is kept)."""
 
-    _FIXED_KEYS = ("obj", "seq", "goal", "obj_start", "targets")
+    _POOL_KEYS = ("obj", "seq", "goal", "obj_start", "targets")
+    start_progress: float | None = None  # the runner's iteration / iterations (None: off)
 
-    def _repeat_first_start(self, ids: np.ndarray) -> None:
-        """``fixed_start``: the first start this env drew (its row ``ids[0]``, kept in
-        checkpoints) replaces the starts just drawn for ``ids``."""
-        if self._fixed is None:
-            i, st = int(ids[0]), self.sim.state()
-            self._fixed = {"qpos": st.qpos[i].copy(), "qvel": st.qvel[i].copy(),
-                           **{k: np.array(host(getattr(self, k))[i]) for k in self._FIXED_KEYS}}
-        f = self._fixed
-        for key in self._FIXED_KEYS:
-            getattr(self, key)[ids] = self._to_task(f[key]) if key == "targets" else f[key]
-        self.sim.reset(ids, np.repeat(f["qpos"][None], ids.size, 0),
-                       np.repeat(f["qvel"][None], ids.size, 0))
+    def set_progress(self, progress: float | None) -> None:
+        """The training progress (0-1) the start curriculum reads (``Runner`` calls it each
+        iteration; ``run_episodes`` sets None, the full task, while it evaluates)."""
+        self.start_progress = None if progress is None else float(progress)
+
+    def _pool_size(self) -> int:
+        """How many kept starts the episodes now starting share: 1 with ``fixed_start``; with
+        the start curriculum (``start_pool`` > 0) ``start_pool`` growing geometrically to
+        ``start_pool_last`` as the progress reaches ``start_pool_until``; 0 (fresh draws, the
+        full task) from then on, or while no progress is set."""
+        cfg = self.cfg
+        if cfg.fixed_start:
+            return 1
+        first, p = cfg.start_pool, self.start_progress
+        if first <= 0 or p is None or p >= cfg.start_pool_until:
+            return 0
+        return int(round(first * (cfg.start_pool_last / first) ** (p / cfg.start_pool_until)))
+
+    def _start_from_pool(self, ids: np.ndarray, n: int) -> None:
+        """Kept starts (``fixed_start``, the start curriculum) for the envs ``ids`` whose
+        fresh starts were just drawn: while fewer than ``n`` starts are kept, the first of
+        ``ids`` keep theirs and join the pool (kept in checkpoints); the others start from one
+        of the first ``n`` kept starts, uniformly (always the first when ``n`` is 1)."""
+        pool = self._start_pool
+        new = ids[:max(n - (0 if pool is None else len(pool["obj"])), 0)]
+        if new.size:
+            st = self.sim.state()
+            rows = {"qpos": st.qpos[new].copy(), "qvel": st.qvel[new].copy(),
+                    **{k: np.array(host(getattr(self, k))[new]) for k in self._POOL_KEYS}}
+            pool = self._start_pool = rows if pool is None else {
+                k: np.concatenate([pool[k], rows[k]]) for k in pool}
+        rest = ids[new.size:]
+        if not rest.size:
+            return
+        pick = np.zeros(rest.size, np.int64) if n == 1 else self.rng.integers(n, size=rest.size)
+        for key in self._POOL_KEYS:
+            v = pool[key][pick]
+            getattr(self, key)[rest] = self._to_task(v) if key == "targets" else v
+        self.sim.reset(rest, pool["qpos"][pick], pool["qvel"][pick])
 
     def _standing_frames(self, lib: MotionLibrary) -> dict[str, np.ndarray]:
         f = lib.frames

@@ -89,7 +89,8 @@ def run_episodes(env, policy: Callable[[torch.Tensor], torch.Tensor], rounds: in
     first finished record of ``env.tracker``, so short (failed) episodes are not over-counted.
     The env's own generator(s) are put back after (an env with ``reseed``, the
     ``MultiSceneEnv``, reseeds each scene). A policy with memory (``RecurrentPolicy``) has
-    ``reset(done [N] bool)`` called at every env reset and after every step."""
+    ``reset(done [N] bool)`` called at every env reset and after every step. An env's start
+    curriculum (``start_progress``) is off meanwhile: the episodes are the full task's."""
     if hasattr(env, "reseed"):
         original = env.reseed(seed)
         restore = lambda: env.restore_rngs(original)  # noqa: E731
@@ -99,6 +100,9 @@ def run_episodes(env, policy: Callable[[torch.Tensor], torch.Tensor], rounds: in
         restore = lambda: setattr(env, "rng", original)  # noqa: E731
     tracker = env.tracker
     kept: list[dict] = []
+    progress = getattr(env, "start_progress", None)
+    if progress is not None:  # evaluate on the full task, not a start curriculum's pool
+        env.set_progress(None)
     try:
         for _ in range(rounds):
             tracker.records = []
@@ -120,4 +124,6 @@ def run_episodes(env, policy: Callable[[torch.Tensor], torch.Tensor], rounds: in
     finally:
         tracker.records = None
         restore()
+        if progress is not None:
+            env.set_progress(progress)
     return kept
