@@ -18,9 +18,9 @@ train_oracle:               # through models/pulse_x_cpu (the prior's long run),
     latent_basis: 16        # separate are the mini run's, params.yaml); the prior's 16 main
                             # residual directions (8: 0.245 m median at iteration 100, 16: 0.216;
                             # docs/prior.md, fourteenth session)
-    start_pool: 4           # the start curriculum (docs/tabletop.md): 4 kept starts, doubling
-    start_pool_last: 1024   # about every 75 iterations to 1,024, then fresh draws from halfway
-    start_pool_until: 0.5   # (one start: 0.047 m in 200 iterations; docs/prior.md, 23rd session)
+                            # (fresh starts throughout: a start curriculum, env.start_pool 4 ->
+                            # 1,024 kept starts by halfway, ended at 0.135 m against 0.127;
+                            # docs/prior.md, twenty-third session)
     rewards:                # approach pays progress
       approach: {weight: 5.0, params: {radius: 0.05}}  # down to 5 cm (the mini run's 0.2 m
                                                        # left a dead zone where pregrasp paid
