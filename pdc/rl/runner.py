@@ -131,10 +131,9 @@ class Runner:
     def learn(self) -> dict[str, Any]:
         """Train until ``cfg.iterations``; the last logged row (or iteration/samples only)."""
         cfg = self.cfg
-        set_progress = getattr(self.env, "set_progress", None)  # an env's curriculum
+        set_progress = getattr(self.env, "set_progress", lambda p: None)  # its curriculum
         if self.obs is None:
-            if set_progress is not None:
-                set_progress(self.iteration / cfg.iterations)
+            set_progress(self.iteration / cfg.iterations)
             self.obs = self.env.reset()
             self.critic_obs = critic_obs_of(self.env)
             if isinstance(self.ppo, RecurrentPPO):  # fresh episodes start from zeros
@@ -152,9 +151,9 @@ class Runner:
         try:
             while self.iteration < cfg.iterations:
                 t0 = time.perf_counter()
-                sigma = self.ppo.set_sigma_progress(self.iteration / cfg.iterations)
-                if set_progress is not None:
-                    set_progress(self.iteration / cfg.iterations)
+                progress = self.iteration / cfg.iterations
+                sigma = self.ppo.set_sigma_progress(progress)
+                set_progress(progress)
                 stats = self.collect()
                 t1 = time.perf_counter()
                 with intra_op_threads(cfg.update_threads):
