@@ -11,6 +11,9 @@ distill_prior:              # from models/phc_x_cpu (the imitator's long run)
     iterations: 600         # 307k samples: about 13 minutes on 2 cores (docs/prior.md; 240
     save_every: 50          # left the student 0.28 below its teacher on the 32 clips, failing
     keep_checkpoints: 12    # half the table reaches)
+  authority:                # 8 of the tabletop's standing starts x 32 copies: 2 x 8 gave
+    starts: 8               # 85-99 mm held, 16 x 16 at another seed agrees with 8 x 32 within
+    rollouts: 32            # 15 mm (docs/prior.md, twenty-fourth session)
 train_oracle:               # through models/pulse_x_cpu (the prior's long run), in its
   num_envs: 64              # residual basis as the mini run (params.yaml: env.latent_basis);
                             # 64 envs: 1.7x the samples/s of 16 on 2 cores, KL 0.01 at lr 1.5e-4

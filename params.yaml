@@ -151,8 +151,11 @@ distill_prior:
     random_sigma: 0.3
   authority:                # closed loop: wrist spread and upright share (docs/prior.md)
     sigmas: [0.36, 1.0]     # z_task scales: the task policy's sigma, a unit
-    rollouts: 8             # copies per standing start
-    starts: 2
+    rollouts: 16            # copies per standing start
+    starts: 4               # spread over the tabletop's standing frames (start_frames)
+    start_frames: standing  # standing: the tabletop's starts | clips: clips' first frames (the
+                            # measure until the twenty-fourth session, docs/prior.md)
+    num_threads: 2          # simulation threads (the figures do not depend on it)
     explore_steps: 30       # 1 s of latent noise, then the prior's mean to 5 s
     total_steps: 150
     fall_head_height: 0.9

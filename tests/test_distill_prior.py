@@ -273,6 +273,9 @@ def test_stage_writes_model_metrics_and_standing_figures(teacher, mini_library, 
     task = m["authority"]["basis"]["s1"]
     assert (headline["wrist"], headline["upright"]) == rounded(
         (min(task["wrist_spread_m"].values()), task["upright_frac"]))
+    held = m["authority"]["basis"]["held"]["s1"]
+    assert (headline["held"], headline["held_up"]) == rounded(
+        (min(held["wrist_spread_m"].values()), held["upright_frac"]))
     # the details file is what the stage returns; the metrics file its headline
     assert json.loads((tmp_path / "metrics_details.json").read_text()) == json.loads(json.dumps(m))
     assert json.loads((tmp_path / "metrics.json").read_text()) == rounded(prior_headline(m)[""])

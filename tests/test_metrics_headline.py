@@ -10,6 +10,7 @@ has run).
 
 from __future__ import annotations
 
+import copy
 import json
 import os
 import re
@@ -35,7 +36,7 @@ def test_a_good_row_passes():
 
 
 def test_the_vocabulary_is_small_and_short():
-    """17 short column names: the whole pipeline's ``dvc metrics show`` stays a page wide."""
+    """19 short column names: the whole pipeline's ``dvc metrics show`` stays a page wide."""
     assert len(H.COLUMNS) <= H.MAX_NUMBERS
     assert all(len(k) <= 9 and re.fullmatch(r"[a-z_]+", k) for k in H.COLUMNS), H.COLUMNS
     named = {*H.IMITATION.values(), *H.TABLETOP.values(), *H.KITCHEN.values()}
@@ -224,9 +225,20 @@ def test_each_row_holds_the_details_figures_under_their_column():
                                       "upright": 1.0}
     # measured in the residual basis too: the basis' figures at sigma 1 (the oracle's actions)
     fn, details = _stage_details()["distill_prior"]
+    details = copy.deepcopy(details)  # the module's AUTHORITY stays as it is
     details["authority"]["basis"] = {"dims": 8, "s0.36": AUTHORITY["s0.36"], "s1": {
         "upright_frac": 0.9375, "wrist_spread_m": {"L": 0.047, "R": 0.045}}}
     assert (fn(details)[""]["wrist"], fn(details)[""]["upright"]) == (0.045, 0.9375)
+    assert "held" not in fn(details)[""]
+    # with the latent held for the second: those figures beside, from the same action space
+    details["authority"]["basis"]["held"] = {"s1": {
+        "upright_frac": 0.875, "wrist_spread_m": {"L": 0.12, "R": 0.11}}}
+    row = fn(details)[""]
+    assert (row["held"], row["held_up"], row["wrist"]) == (0.11, 0.875, 0.045)
+    details["authority"].pop("basis")
+    details["authority"]["held"] = {"s0.36": {"upright_frac": 0.5,
+                                              "wrist_spread_m": {"L": 0.03, "R": 0.02}}}
+    assert (fn(details)[""]["held"], fn(details)[""]["held_up"]) == (0.02, 0.5)
     assert d["train_oracle"][""] == {"succ": 0.0, "pick": 0.0, "d_pre": 0.65, "d_med": 0.6512,
                                      "e_pos": None, "samples": 153600}
     assert set(d["train_oracle"]["untrained"]) == {"succ", "pick", "d_pre", "d_med", "e_pos"}

@@ -230,7 +230,7 @@ def test_rollout_authority_spreads_the_wrists_with_the_latent_scale(mini_library
     out = rollout_authority(LatentActions(_model(), action_scale=0.2),
                             MotionLibrary.load(mini_library), sigmas=(0.0, 0.36, 3.0),
                             rollouts=4, starts=1, explore_steps=10, total_steps=20)
-    assert out["rollouts"] == 4 and out["starts"] == 1
+    assert out["rollouts"] == 4 and out["starts"] == 1 and out["start_frames"] == "standing"
     still = out["s0"]
     assert still["wrist_spread_m"] == {"L": 0.0, "R": 0.0} and still["action_change_per_z"] == 0
     low, high = out["s0.36"], out["s3"]
@@ -249,3 +249,46 @@ def test_rollout_authority_spreads_the_wrists_with_the_latent_scale(mini_library
     with pytest.raises(ValueError, match="explore_steps"):
         rollout_authority(LatentActions(_model()), MotionLibrary.load(mini_library),
                           explore_steps=40, total_steps=20)
+
+
+def test_authority_starts_are_the_tabletops_standing_frames_or_the_clips_first(mini_library):
+    """pdc.eval.authority.authority_starts: ``standing`` picks frames spread evenly over the
+    library's standing frames (the tabletop's starts), each a (clip, frame within it) pair that
+    points back at that library frame; ``clips`` keeps the earlier measure (first frames of
+    the standing clips, in order); bad settings are refused."""
+    from pdc.data.motionlib import STANDING_SPEED, MotionLibrary
+    from pdc.eval.authority import AuthorityConfig, authority_starts
+    from pdc.eval.standing import standing_starts
+    lib = MotionLibrary.load(mini_library)
+    ids = lib.standing_frames(STANDING_SPEED)
+    clips, frames = authority_starts(lib, 5)
+    assert clips.shape == frames.shape == (5,)
+    assert (frames >= 0).all() and (frames < lib.clip_length[clips]).all()
+    picked = lib.clip_start[clips] + frames
+    assert set(picked.tolist()) <= set(ids.tolist())
+    assert picked[0] == ids[0] and picked[-1] == ids[-1]  # the set's two ends, spread between
+    assert (np.diff(picked) > 0).all()
+    one_clip, one_frame = authority_starts(lib, 1)
+    assert lib.clip_start[one_clip[0]] + one_frame[0] == ids[0]
+    first, zero = authority_starts(lib, 3, "clips", 1.3)
+    assert first.tolist() == standing_starts(lib, 1.3)[:3].tolist() and not zero.any()
+    with pytest.raises(ValueError, match="start_frames"):
+        authority_starts(lib, 2, "table")
+    with pytest.raises(ValueError, match="starts 0"):
+        authority_starts(lib, 0)
+    with pytest.raises(ValueError, match="start_frames"):
+        AuthorityConfig(start_frames="table")
+
+
+def test_rollout_authority_does_not_depend_on_the_thread_count(mini_library):
+    """``authority.num_threads`` only splits the simulation: 1 and 2 threads give the same
+    figures, from the tabletop's standing starts and from the clips' first frames."""
+    from pdc.data.motionlib import MotionLibrary
+    from pdc.eval.authority import rollout_authority
+    lib = MotionLibrary.load(mini_library)
+    for frames in ("standing", "clips"):
+        one, two = (rollout_authority(LatentActions(_model(), action_scale=0.2), lib,
+                                      sigmas=(1.0,), rollouts=3, starts=2, explore_steps=6,
+                                      total_steps=12, held=True, num_threads=k,
+                                      start_frames=frames) for k in (1, 2))
+        assert one == two and one["start_frames"] == frames

@@ -1,14 +1,14 @@
 """How far a PULSE-X decoder answers to its latent: the authority a task policy acting through it
 has (docs/prior.md, "The latent's authority").
 
-From the standing library frames (``pdc.eval.standing.standing_starts``, the reference state),
-for each latent scale s: the mean |D(s_p, mu_p + z) - D(s_p, mu_p)| over numbers, z ~ N(0, s^2),
+From the standing library frames (the first frames of standing clips,
+``pdc.eval.standing.standing_starts``, in the reference state), for each latent scale s: the mean |D(s_p, mu_p + z) - D(s_p, mu_p)| over numbers, z ~ N(0, s^2),
 in action units and in radians of PD target (action units x ``action_scale`` x half of each
 joint's range: priors of different action scales compare only in radians), and the mean norm
 of the Jacobian d action / d z per action number.
 
-In closed loop (``rollout_authority``): from each standing start, ``rollouts`` copies of the
-humanoid act through the decoder for ``explore_steps`` (1 s) with fresh z_task ~ N(0, s^2)
+In closed loop (``rollout_authority``): from each of ``starts`` standing starts, ``rollouts``
+copies of the humanoid act through the decoder for ``explore_steps`` (1 s) with fresh z_task ~ N(0, s^2)
 every step, then on the prior's mean (z_task = 0) to ``total_steps`` (5 s). Reported per s:
 the spread of each wrist's position at the end of the exploration (the RMS distance of the
 rollouts from their mean position, per start, averaged over starts: how far a task policy
@@ -16,10 +16,14 @@ exploring at s moves a hand), the share of rollouts whose head never dropped bel
 ``fall_head_height`` in the 5 s, and the mean |action change| per unit of z (the decoder's
 gain, action units). ``held``: one z_task ~ N(0, s^2) per rollout, held for the whole
 exploration: what a task policy's command (its mean, smooth in time) can do, where fresh draws
-average out in the PD loop.
+average out in the PD loop. The starts (``start_frames``): ``standing``, the tabletop's (the
+library frames ``MotionLibrary.standing_frames`` passes at the tabletop's standing speed,
+``starts`` of them evenly spaced over that set, in their reference state); ``clips``, the first
+frames of clips whose head is above ``min_head_height`` (the measure before the twenty-fourth
+session, docs/prior.md).
 
     python -m pdc.eval.authority --prior models/pulse_x [--motions F --envs 16 --seed 0]
-        [--rollouts 8 --starts 2 --sigmas 0.36 1 --basis 16 --held]
+        [--rollouts 8 --starts 2 --sigmas 0.36 1 --basis 16 --held --start-frames standing]
 """
 
 from __future__ import annotations
@@ -32,7 +36,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from pdc.data.motionlib import MotionLibrary
+from pdc.data.motionlib import STANDING_SPEED, MotionLibrary
 from pdc.envs.imitation import ImitationConfig, ImitationEnv
 from pdc.envs.latent import LatentActions, proprioception_of
 from pdc.eval.standing import HEAD, standing_starts
@@ -55,9 +59,39 @@ class AuthorityConfig:
     explore_steps: int = 30  # 1 s of latent noise at 30 Hz
     total_steps: int = 150  # 5 s in all: upright after it
     fall_head_height: float = 0.9  # m
-    min_head_height: float = 1.3  # m: a start's head above this
+    min_head_height: float = 1.3  # m: a start's head above this (``start_frames: clips``)
     basis: int = 0  # >0: measured again with that many residual-basis directions as the action
     held: bool = False  # also with one z_task per rollout held for the exploration (``held``)
+    start_frames: str = "standing"  # standing: the tabletop's starts | clips: clips' first frames
+    num_threads: int = 1  # simulation threads (the figures do not depend on it)
+
+    def __post_init__(self):
+        if self.start_frames not in START_FRAMES:
+            raise ValueError(f"authority.start_frames {self.start_frames!r}: use one of "
+                             f"{', '.join(START_FRAMES)}")
+
+
+START_FRAMES = ("standing", "clips")
+
+
+def authority_starts(lib: MotionLibrary, starts: int, start_frames: str = "standing",
+                     min_head_height: float = 1.3) -> tuple[np.ndarray, np.ndarray]:
+    """(clips [starts], frames within them [starts]) the closed-loop check starts from:
+    ``standing``, ``starts`` frames evenly spaced over the tabletop's standing frames
+    (``MotionLibrary.standing_frames`` at its standing speed); ``clips``, the first frames of
+    the clips that start standing (``standing_starts``), in order, repeated if too few."""
+    if starts < 1:
+        raise ValueError(f"authority: starts {starts}: need at least 1")
+    if start_frames == "clips":
+        clips = standing_starts(lib, min_head_height)
+        return clips[np.arange(starts) % len(clips)], np.zeros(starts, dtype=np.int64)
+    if start_frames != "standing":
+        raise ValueError(f"authority: start_frames {start_frames!r}: use one of "
+                         f"{', '.join(START_FRAMES)}")
+    ids = lib.standing_frames(STANDING_SPEED)
+    picked = ids[np.linspace(0, len(ids) - 1, starts).round().astype(np.int64)]
+    clips = np.searchsorted(lib.clip_start, picked, side="right") - 1
+    return clips.astype(np.int64), (picked - lib.clip_start[clips]).astype(np.int64)
 
 
 def scale_key(sigma: float) -> str:
@@ -110,25 +144,27 @@ def rollout_authority(latent: LatentActions, lib: MotionLibrary, sigmas=(0.36, 1
                       rollouts: int = 8, starts: int = 2, explore_steps: int = 30,
                       total_steps: int = 150, fall_head_height: float = 0.9,
                       min_head_height: float = 1.3, seed: int = 0,
-                      num_threads: int = 1, held: bool = False) -> dict:
+                      num_threads: int = 1, held: bool = False,
+                      start_frames: str = "standing") -> dict:
     """The closed-loop figures of the module docstring, for each latent scale in ``sigmas``:
     {"s<sigma>": {"wrist_spread_m": {"L", "R"}, "upright_frac", "action_change_per_z"}}, with
-    ``starts`` standing starts x ``rollouts`` envs. ``held``: one z_task per rollout, held
-    for the whole exploration (a task policy's command, not its per-step noise)."""
+    ``starts`` standing starts (``authority_starts``) x ``rollouts`` envs. ``held``: one
+    z_task per rollout, held for the whole exploration (a task policy's command, not its
+    per-step noise)."""
     if explore_steps > total_steps:
         raise ValueError(f"explore_steps {explore_steps} > total_steps {total_steps}")
     n = starts * rollouts
-    clips = standing_starts(lib, min_head_height)
+    clips, frames = authority_starts(lib, starts, start_frames, min_head_height)
     group = np.repeat(np.arange(starts), rollouts)
     sim = CpuSimulator(build_model(), n, num_threads=num_threads)
     g = torch.Generator().manual_seed(seed)
-    out: dict = {"rollouts": rollouts, "starts": starts, "explore_s": explore_steps / 30.0,
-                 "total_s": total_steps / 30.0}
+    out: dict = {"rollouts": rollouts, "starts": starts, "start_frames": start_frames,
+                 "explore_s": explore_steps / 30.0, "total_s": total_steps / 30.0}
     try:  # the prior's absolute actions, at its action scale
         env = ImitationEnv(ImitationConfig(num_envs=n, action_scale=latent.action_scale), lib,
                            sim, np.random.default_rng(seed))
         for sigma in sigmas:
-            env.reset_to(np.arange(n), clips[group % len(clips)], np.zeros(n, dtype=np.int64))
+            env.reset_to(np.arange(n), clips[group], frames[group])
             state = sim.state()
             up = np.ones(n, dtype=bool)
             gains, wrists = [], {}
@@ -174,6 +210,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--sigmas", type=float, nargs="+", default=[0.36, 1.0])
     p.add_argument("--basis", type=int, default=0, help="act in the first K directions of "
                    "the prior's residual basis (pdc.envs.residual_basis); 0: the raw latent")
+    p.add_argument("--start-frames", choices=START_FRAMES, default="standing",
+                   help="closed loop: the tabletop's standing frames, or clips' first frames")
+    p.add_argument("--threads", type=int, default=1, help="closed loop: simulation threads")
     p.add_argument("--held", action="store_true", help="closed loop: one z_task per rollout "
                    "held for the exploration (closed_loop_held) besides the fresh draws")
     args = p.parse_args(argv)
@@ -181,11 +220,12 @@ def main(argv: list[str] | None = None) -> int:
     latent = LatentActions.load(args.prior, basis=args.basis)
     proprio, half_range = standing_proprio(lib, args.envs)
     out = action_authority(latent, proprio, half_range, seed=args.seed)
+    loop = dict(seed=args.seed, num_threads=args.threads, start_frames=args.start_frames)
     out["closed_loop"] = rollout_authority(latent, lib, args.sigmas, args.rollouts,
-                                           args.starts, seed=args.seed)
+                                           args.starts, **loop)
     if args.held:
         out["closed_loop_held"] = rollout_authority(latent, lib, args.sigmas, args.rollouts,
-                                                    args.starts, seed=args.seed, held=True)
+                                                    args.starts, held=True, **loop)
     print(json.dumps(out))
     return 0
 

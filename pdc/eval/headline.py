@@ -48,6 +48,8 @@ COLUMNS = {
     "wrist": "authority: spread (std across rollouts) of a wrist's position after 1 s of "
              "latents in the task policy's action space, the smaller of the two wrists (m)",
     "upright": "share of rollouts still upright after 5 s of prior latents",
+    "held": "the wrist spread with one latent per rollout held for the 1 s (a command) (m)",
+    "held_up": "share of those held-latent rollouts still upright after 5 s",
     "pick": "pick-up rate",
     "d_pre": "mean hand-to-pre-grasp distance at contact start (m)",
     "d_med": "its median (m)",
@@ -223,17 +225,25 @@ def _authority(m: dict) -> dict:
     """The closed-loop authority in the task policy's action space (every scale and both
     wrists stay in the details): the smaller wrist spread and the upright share, in the
     residual basis at sigma 1 (a typical residual per direction) when it was measured there,
-    else in the raw latent at the first scale (the raw task policy's sigma)."""
+    else in the raw latent at the first scale (the raw task policy's sigma); with the latent
+    held for the second too (``held``, ``held_up``) when that was measured."""
     authority = m.get("authority") or {}
     in_basis = authority.get("basis") or {}
     if isinstance(in_basis.get("s1"), dict) and "wrist_spread_m" in in_basis["s1"]:
-        return _spread(in_basis["s1"])
-    scales = [v for v in authority.values() if isinstance(v, dict) and "wrist_spread_m" in v]
-    return _spread(scales[0]) if scales else {}
+        return {**_spread(in_basis["s1"]),
+                **_spread((in_basis.get("held") or {}).get("s1"), held=True)}
+    scales = [k for k, v in authority.items() if isinstance(v, dict) and "wrist_spread_m" in v]
+    if not scales:
+        return {}
+    return {**_spread(authority[scales[0]]),
+            **_spread((authority.get("held") or {}).get(scales[0]), held=True)}
 
 
-def _spread(a: dict) -> dict:
-    return {"wrist": min(a["wrist_spread_m"].values()), "upright": a.get("upright_frac")}
+def _spread(a: dict | None, held: bool = False) -> dict:
+    if not isinstance(a, dict) or "wrist_spread_m" not in a:
+        return {}
+    wrist, upright = ("held", "held_up") if held else ("wrist", "upright")
+    return {wrist: min(a["wrist_spread_m"].values()), upright: a.get("upright_frac")}
 
 
 def _standing(st: dict | None) -> dict:

@@ -445,7 +445,8 @@ def distill_prior(cfg: DistillPriorConfig, paths: PriorPaths) -> dict | None:
     def measure(actions: LatentActions) -> dict:
         run = functools.partial(rollout_authority, actions, library, a.sigmas, a.rollouts,
                                 a.starts, a.explore_steps, a.total_steps, a.fall_head_height,
-                                a.min_head_height, seed=cfg.seed)
+                                a.min_head_height, seed=cfg.seed, num_threads=a.num_threads,
+                                start_frames=a.start_frames)
         figures = run()
         if a.held:  # one z_task per rollout held for the second: a command, not noise
             held = run(held=True)
