@@ -299,3 +299,63 @@ def test_separate_clipping_keeps_a_large_value_loss_off_the_policy_step():
     assert sep["grad_norm"] < big["grad_norm"] / 30 and d_sep > 0
     with pytest.raises(ValueError, match="grad_clip"):
         _one_update("both", 1.0)
+
+
+def _adapting_ppo(critic_lr: float) -> PPO:
+    cfg = PPOConfig(horizon=4, epochs=1, minibatches=1, lr=1e-3, desired_kl=0.01, lr_min=1e-5,
+                    lr_max=2e-3, critic_lr=critic_lr)
+    model = MLPActorCritic.from_configs(3, 2, MLPConfig((8,), (8,)), cfg,
+                                        generator=torch.Generator().manual_seed(1))
+    return PPO(model, cfg, num_envs=6, generator=torch.Generator().manual_seed(2))
+
+
+def _train_once(ppo: PPO, seed: int = 4) -> None:
+    g = torch.Generator().manual_seed(seed)
+    for _ in range(4):
+        ppo.act(torch.randn(6, 3, generator=g))
+        ppo.process_step(torch.randn(6, generator=g), torch.zeros(6, dtype=torch.bool),
+                         torch.zeros(6, dtype=torch.bool))
+    ppo.compute_returns(torch.randn(6, 3, generator=g))
+    ppo.update()
+
+
+def test_critic_lr_keeps_the_critics_step_off_the_adapted_lr():
+    """``critic_lr`` > 0: the critic's weights are their own Adam group at that constant lr;
+    the KL-adapted lr moves the policy's group alone (0: one group, one lr for both)."""
+    shared, apart = _adapting_ppo(0.0), _adapting_ppo(3e-4)
+    assert len(shared.optimizer.param_groups) == 1 and len(apart.optimizer.param_groups) == 2
+    critic = {id(p) for p in apart.model.critic.parameters()}
+    assert {id(p) for p in apart.optimizer.param_groups[1]["params"]} == critic
+    assert not critic & {id(p) for p in apart.optimizer.param_groups[0]["params"]}
+    for _ in range(20):  # a policy that moved far: the adapted lr sinks to its floor
+        shared._adapt_lr(1.0)
+        apart._adapt_lr(1.0)
+    assert shared.lr == apart.lr == pytest.approx(1e-5)
+    assert shared.optimizer.param_groups[0]["lr"] == pytest.approx(1e-5)
+    assert apart.optimizer.param_groups[1]["lr"] == pytest.approx(3e-4)  # the critic's: kept
+    with pytest.raises(ValueError, match="critic_lr"):
+        _adapting_ppo(-1.0)
+
+
+def test_a_resume_turns_critic_lr_on_or_off_and_each_weight_keeps_its_moments():
+    """A checkpoint saved with one optimizer group loads into a PPO with ``critic_lr`` (two)
+    and back: every weight keeps its Adam moments, the policy's group its adapted lr, the
+    critic's group the lr it is configured with; both then update as a fresh run would."""
+    one = _adapting_ppo(0.0)
+    _train_once(one)
+    one._adapt_lr(1.0)
+    state = one.state_dict()
+    two = _adapting_ppo(3e-4)
+    two.load_state_dict(state)
+    assert two.lr == pytest.approx(one.lr)
+    assert two.optimizer.param_groups[1]["lr"] == pytest.approx(3e-4)
+    moments = {id(p): s["exp_avg"] for p, s in one.optimizer.state.items()}
+    names = {id(p): n for n, p in one.model.named_parameters()}
+    by_name = {names[k]: v for k, v in moments.items()}
+    for n, p in two.model.named_parameters():
+        assert torch.equal(two.optimizer.state[p]["exp_avg"], by_name[n]), n
+    _train_once(two, seed=5)
+    back = _adapting_ppo(0.0)
+    back.load_state_dict(two.state_dict())
+    assert len(back.optimizer.param_groups) == 1 and back.lr == pytest.approx(two.lr)
+    _train_once(back, seed=6)

@@ -191,6 +191,17 @@ def test_cpu_run_from_a_checkpoint_starts_an_experiment_there_under_its_own_para
     assert saved["iteration"] == 3
     assert saved["config"]["train_imitator"]["ppo"]["action_sigma"] == 0.05
     assert latest_checkpoint(root / "checkpoints/phc_x_cpu") == source  # left as it was
+    # at another env count the envs' own state (8 bodies and episodes for 4 envs) cannot
+    # load: the experiment keeps the weights and the iteration count, and starts fresh episodes
+    fewer = tmp_path / "fewer.yaml"
+    fewer.write_text(yaml.safe_dump({"train_imitator": {"num_envs": 4,
+                                                        "runner": {"iterations": 3}}}))
+    r = run("train_imitator", params, fewer, tag="fewer", warm_from=source, train_only=True,
+            **out)
+    assert r["samples"] == 2 * 16 * 8 + 16 * 4
+    seeded = load_checkpoint(root / "checkpoints/phc_x_cpu_fewer" / source.name)
+    assert seeded["env"] is None and seeded["obs"] is None
+    assert seeded["config"]["train_imitator"]["num_envs"] == 4
     with pytest.raises(SystemExit, match="only for an experiment"):
         run("train_imitator", params, lever, warm_from=source, train_only=True, **out)
     (tmp_path / "junk.pt").write_bytes(b"not a checkpoint")

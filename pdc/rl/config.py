@@ -48,6 +48,10 @@ class PPOConfig:
                                     # the lr sits at a bound, docs/rl.md)
     lr_min: float = 1e-6            # bounds of the adapted learning rate
     lr_max: float = 1e-2
+    critic_lr: float = 0.0          # 0: the critic steps at the policy's lr (adapted with it);
+                                    # > 0: the critic's weights (the model's ``critic``) are their
+                                    # own Adam group at this constant lr, and the adapted lr
+                                    # steps the policy alone (docs/rl.md)
     seq_len: int = 16               # recurrent policies: BPTT chunk length, divides horizon;
                                     # minibatches then split the horizon / seq_len * N chunks
 

@@ -34,6 +34,8 @@ together.
 
 from __future__ import annotations
 
+import dataclasses
+
 import math
 
 import torch
@@ -116,6 +118,43 @@ def clip_groups(model, mode: str) -> list[list[torch.nn.Parameter]]:
     return [[p for p in params if id(p) not in ids], [p for p in params if id(p) in ids]]
 
 
+def optimizer_groups(model, cfg) -> list[dict]:
+    """Adam's parameter groups: one over every weight at ``cfg.lr``; with ``cfg.critic_lr`` > 0,
+    [the rest at ``cfg.lr``, the critic's at ``cfg.critic_lr``] (the model needs a ``critic``
+    module)."""
+    if cfg.critic_lr <= 0:
+        return [{"params": list(model.parameters())}]
+    rest, critic = clip_groups(model, "separate")
+    frozen = [p for p in model.parameters() if not p.requires_grad]
+    return [{"params": rest + frozen}, {"params": critic, "lr": cfg.critic_lr}]
+
+
+def convert_optimizer_state(state: dict, optimizer: torch.optim.Optimizer,
+                            saved_groups: list[list[torch.nn.Parameter]]) -> dict:
+    """An Adam ``state`` saved with the parameter groups ``saved_groups`` (the parameters each
+    held, in order), rewritten for ``optimizer``'s groups: each weight keeps its moments; each
+    group takes the saved hyper-parameters of the group that held its first weight, and its
+    own lr where the optimizer set one apart (the critic's, ``critic_lr``)."""
+    old_index = {id(p): i for i, p in enumerate(q for g in saved_groups for q in g)}
+    old_group = {id(p): k for k, g in enumerate(saved_groups) for p in g}
+    new_state, groups, j = {}, [], 0
+    for k, group in enumerate(optimizer.param_groups):
+        params = group["params"]
+        source = state["param_groups"][old_group[id(params[0])]] if params else {}
+        hyper = {key: v for key, v in source.items() if key != "params"}
+        if k > 0:  # a group set apart keeps its own lr
+            hyper["lr"] = group["lr"]
+        indices = []
+        for p in params:
+            i = old_index[id(p)]
+            if i in state["state"]:
+                new_state[j] = state["state"][i]
+            indices.append(j)
+            j += 1
+        groups.append({**hyper, "params": indices})
+    return {"state": new_state, "param_groups": groups}
+
+
 class PPO:
     sequence_update = False  # True in RecurrentPPO: the update runs over [T, B] sequences
 
@@ -125,7 +164,9 @@ class PPO:
             raise TypeError("a recurrent policy needs pdc.rl.recurrent.RecurrentPPO")
         self.model, self.cfg, self.generator = model, cfg, generator
         self.device = torch.device(device)
-        self.optimizer = torch.optim.Adam(model.parameters(), lr=cfg.lr)
+        if cfg.critic_lr < 0:
+            raise ValueError(f"ppo.critic_lr must be >= 0, got {cfg.critic_lr}")
+        self.optimizer = torch.optim.Adam(optimizer_groups(model, cfg), lr=cfg.lr)
         self.storage = RolloutStorage(cfg.horizon, num_envs, self.device)
         self._pending: dict[str, torch.Tensor] = {}
         if not 0.0 <= cfg.noise_correlation < 1.0:
@@ -289,7 +330,8 @@ class PPO:
             lr = max(cfg.lr_min, lr / 1.5)
         elif kl < 0.5 * cfg.desired_kl:
             lr = min(cfg.lr_max, lr * 1.5)
-        for group in self.optimizer.param_groups:
+        groups = self.optimizer.param_groups
+        for group in groups[:1] if self.cfg.critic_lr > 0 else groups:  # not the critic's
             group["lr"] = lr
 
     # -- checkpoint state ----------------------------------------------------------------------
@@ -302,6 +344,20 @@ class PPO:
 
     def load_state_dict(self, state: dict) -> None:
         self.model.load_state_dict(state["model"])
-        self.optimizer.load_state_dict(state["optimizer"])
+        saved = state["optimizer"]
+        if len(saved["param_groups"]) != len(self.optimizer.param_groups):
+            # saved with the critic's lr shared (one group) or apart (two): each weight keeps
+            # its moments, the lr of the policy's group carries over (a resume with critic_lr
+            # turned on or off)
+            layouts = {1: [list(self.model.parameters())],
+                       2: [g["params"] for g in optimizer_groups(
+                           self.model, dataclasses.replace(self.cfg, critic_lr=1.0))]}
+            if len(saved["param_groups"]) not in layouts:
+                raise ValueError(f"a PPO optimizer state with {len(saved['param_groups'])} "
+                                 f"parameter groups: this one has "
+                                 f"{len(self.optimizer.param_groups)}")
+            saved = convert_optimizer_state(saved, self.optimizer,
+                                            layouts[len(saved["param_groups"])])
+        self.optimizer.load_state_dict(saved)
         self.generator.set_state(state["generator"])
         self._noise = state.get("noise")

@@ -48,7 +48,10 @@ becomes ``<name>_cpu_<NAME>`` (a lever tried with its own ``--overrides`` file, 
 stage, weights, optimizer and iteration count, under its own params: a lever tried from the end
 of a long run (its iterations are the total, CKPT's included; the grasp term from the oracle's
 1,200th iteration: docs/prior.md, twentieth session). Its folder is seeded once, when it has
-no checkpoint; run again, the experiment resumes as any other.
+no checkpoint; run again, the experiment resumes as any other. At another ``num_envs`` than
+CKPT's the envs' own state (bodies, episodes, exploration noise) is dropped and the experiment
+starts fresh episodes with CKPT's weights, optimizer and iteration count (twice the batch from
+the oracle's iteration 1,200: docs/prior.md, twenty-fourth session).
 """
 
 from __future__ import annotations
@@ -78,6 +81,8 @@ from pdc.io import write_json  # noqa: E402
 from pdc.rl.checkpoint import latest_checkpoint, load_checkpoint  # noqa: E402
 from pdc.tools import oracle_curve, prior_curve  # noqa: E402
 from pdc.tools.imitator_curve import evaluate_checkpoints, panel  # noqa: E402
+
+log = logging.getLogger(__name__)
 from pdc.train.imitator import ImitatorPaths, TrainImitatorConfig, train_imitator  # noqa: E402
 from pdc.train.prior import DistillPriorConfig, PriorPaths, distill_prior  # noqa: E402
 from pdc.train.oracle import (OutputPaths, TabletopPaths, TrainOracleConfig,  # noqa: E402
@@ -287,7 +292,17 @@ def warm_start(source: Path, stage: str, section: dict, checkpoints: Path) -> No
     if stage not in state.get("config", {}):
         raise SystemExit(f"cpu_run --from {source}: not a {stage} checkpoint (its config holds "
                          f"{', '.join(sorted(state.get('config', {}))) or 'nothing'})")
+    saved_envs = state["config"][stage].get("num_envs")
     state["config"][stage] = dataclasses.asdict(from_dict(RUNS[stage].config, section, stage))
+    if saved_envs is not None and state["config"][stage].get("num_envs") != saved_envs:
+        # the envs' own state (bodies, episodes, AR(1) noise) is per env: start fresh episodes
+        # with the weights, optimizer and iteration count kept
+        log.info("cpu_run --from %s: %s envs, the checkpoint has %s: its env state is dropped "
+                 "and episodes start fresh", source, state["config"][stage]["num_envs"],
+                 saved_envs)
+        state["env"] = state["obs"] = state["critic_obs"] = None
+        state.get("rng", {})["env"] = None
+        state.get("ppo", {}).pop("noise", None)
     checkpoints.mkdir(parents=True, exist_ok=True)
     torch.save(state, checkpoints / source.name)
 
