@@ -35,7 +35,6 @@ together.
 from __future__ import annotations
 
 import dataclasses
-
 import math
 
 import torch

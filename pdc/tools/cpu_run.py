@@ -81,14 +81,14 @@ from pdc.io import write_json  # noqa: E402
 from pdc.rl.checkpoint import latest_checkpoint, load_checkpoint  # noqa: E402
 from pdc.tools import oracle_curve, prior_curve  # noqa: E402
 from pdc.tools.imitator_curve import evaluate_checkpoints, panel  # noqa: E402
-
-log = logging.getLogger(__name__)
 from pdc.train.imitator import ImitatorPaths, TrainImitatorConfig, train_imitator  # noqa: E402
 from pdc.train.prior import DistillPriorConfig, PriorPaths, distill_prior  # noqa: E402
 from pdc.train.oracle import (OutputPaths, TabletopPaths, TrainOracleConfig,  # noqa: E402
                               train_oracle)
 from pdc.train.provenance import git_revision  # noqa: E402
 from pdc.train.tabletop import TrainTabletopConfig, train_tabletop  # noqa: E402
+
+log = logging.getLogger(__name__)
 
 
 def merge(base: dict, over: dict) -> dict:
