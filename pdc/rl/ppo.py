@@ -35,6 +35,7 @@ together.
 from __future__ import annotations
 
 import dataclasses
+
 import math
 
 import torch
