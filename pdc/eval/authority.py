@@ -2,17 +2,18 @@
 has (docs/prior.md, "The latent's authority").
 
 From the standing library frames (the first frames of standing clips,
-``pdc.eval.standing.standing_starts``, in the reference state), for each latent scale s: the mean |D(s_p, mu_p + z) - D(s_p, mu_p)| over numbers, z ~ N(0, s^2),
-in action units and in radians of PD target (action units x ``action_scale`` x half of each
-joint's range: priors of different action scales compare only in radians), and the mean norm
-of the Jacobian d action / d z per action number.
+``pdc.eval.standing.standing_starts``, in the reference state), for each latent scale s: the
+mean |D(s_p, mu_p + z) - D(s_p, mu_p)| over numbers, z ~ N(0, s^2), in action units and in
+radians of PD target (action units x ``action_scale`` x half of each joint's range: priors of
+different action scales compare only in radians), and the mean norm of the Jacobian
+d action / d z per action number.
 
 In closed loop (``rollout_authority``): from each of ``starts`` standing starts, ``rollouts``
-copies of the humanoid act through the decoder for ``explore_steps`` (1 s) with fresh z_task ~ N(0, s^2)
-every step, then on the prior's mean (z_task = 0) to ``total_steps`` (5 s). Reported per s:
-the spread of each wrist's position at the end of the exploration (the RMS distance of the
-rollouts from their mean position, per start, averaged over starts: how far a task policy
-exploring at s moves a hand), the share of rollouts whose head never dropped below
+copies of the humanoid act through the decoder for ``explore_steps`` (1 s) with fresh
+z_task ~ N(0, s^2) every step, then on the prior's mean (z_task = 0) to ``total_steps`` (5 s).
+Reported per s: the spread of each wrist's position at the end of the exploration (the RMS
+distance of the rollouts from their mean position, per start, averaged over starts: how far a
+task policy exploring at s moves a hand), the share of rollouts whose head never dropped below
 ``fall_head_height`` in the 5 s, and the mean |action change| per unit of z (the decoder's
 gain, action units). ``held``: one z_task ~ N(0, s^2) per rollout, held for the whole
 exploration: what a task policy's command (its mean, smooth in time) can do, where fresh draws
@@ -48,6 +49,15 @@ SCALES = (0.36, 1.0, 3.0)  # the task policy's sigma, a unit, the prior's tails
 WRISTS = {"L": sk.BODY_NAMES.index("L_Wrist"), "R": sk.BODY_NAMES.index("R_Wrist")}
 
 
+START_FRAMES = ("standing", "clips")  # the tabletop's standing frames | clips' first frames
+
+
+def check_start_frames(start_frames: str) -> None:
+    if start_frames not in START_FRAMES:
+        raise ValueError(f"authority.start_frames {start_frames!r}: use one of "
+                         f"{', '.join(START_FRAMES)}")
+
+
 @dataclass(frozen=True)
 class AuthorityConfig:
     """The closed-loop authority check (``rollout_authority``; ``distill_prior``'s
@@ -55,7 +65,7 @@ class AuthorityConfig:
 
     sigmas: tuple[float, ...] = (0.36, 1.0)  # z_task scales: the task policy's sigma, a unit
     rollouts: int = 8  # copies of the humanoid per start
-    starts: int = 2  # standing starts (first frames of standing clips)
+    starts: int = 2  # standing starts (``start_frames``: which frames)
     explore_steps: int = 30  # 1 s of latent noise at 30 Hz
     total_steps: int = 150  # 5 s in all: upright after it
     fall_head_height: float = 0.9  # m
@@ -66,12 +76,8 @@ class AuthorityConfig:
     num_threads: int = 1  # simulation threads (the figures do not depend on it)
 
     def __post_init__(self):
-        if self.start_frames not in START_FRAMES:
-            raise ValueError(f"authority.start_frames {self.start_frames!r}: use one of "
-                             f"{', '.join(START_FRAMES)}")
+        check_start_frames(self.start_frames)
 
-
-START_FRAMES = ("standing", "clips")
 
 
 def authority_starts(lib: MotionLibrary, starts: int, start_frames: str = "standing",
@@ -82,12 +88,10 @@ def authority_starts(lib: MotionLibrary, starts: int, start_frames: str = "stand
     the clips that start standing (``standing_starts``), in order, repeated if too few."""
     if starts < 1:
         raise ValueError(f"authority: starts {starts}: need at least 1")
+    check_start_frames(start_frames)
     if start_frames == "clips":
         clips = standing_starts(lib, min_head_height)
         return clips[np.arange(starts) % len(clips)], np.zeros(starts, dtype=np.int64)
-    if start_frames != "standing":
-        raise ValueError(f"authority: start_frames {start_frames!r}: use one of "
-                         f"{', '.join(START_FRAMES)}")
     ids = lib.standing_frames(STANDING_SPEED)
     picked = ids[np.linspace(0, len(ids) - 1, starts).round().astype(np.int64)]
     clips = np.searchsorted(lib.clip_start, picked, side="right") - 1

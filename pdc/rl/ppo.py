@@ -34,8 +34,6 @@ together.
 
 from __future__ import annotations
 
-import dataclasses
-
 import math
 
 import torch
@@ -118,15 +116,20 @@ def clip_groups(model, mode: str) -> list[list[torch.nn.Parameter]]:
     return [[p for p in params if id(p) not in ids], [p for p in params if id(p) in ids]]
 
 
+def param_layout(model, split: bool) -> list[list[torch.nn.Parameter]]:
+    """The weights of each Adam group, in order: [every weight]; ``split``, [the rest, the
+    critic's] (the model needs a ``critic`` module)."""
+    if not split:
+        return [list(model.parameters())]
+    rest, critic = clip_groups(model, "separate")
+    return [rest + [p for p in model.parameters() if not p.requires_grad], critic]
+
+
 def optimizer_groups(model, cfg) -> list[dict]:
     """Adam's parameter groups: one over every weight at ``cfg.lr``; with ``cfg.critic_lr`` > 0,
-    [the rest at ``cfg.lr``, the critic's at ``cfg.critic_lr``] (the model needs a ``critic``
-    module)."""
-    if cfg.critic_lr <= 0:
-        return [{"params": list(model.parameters())}]
-    rest, critic = clip_groups(model, "separate")
-    frozen = [p for p in model.parameters() if not p.requires_grad]
-    return [{"params": rest + frozen}, {"params": critic, "lr": cfg.critic_lr}]
+    [the rest at ``cfg.lr``, the critic's at ``cfg.critic_lr``]."""
+    layout = param_layout(model, cfg.critic_lr > 0)
+    return [{"params": layout[0]}] + [{"params": g, "lr": cfg.critic_lr} for g in layout[1:]]
 
 
 def convert_optimizer_state(state: dict, optimizer: torch.optim.Optimizer,
@@ -345,19 +348,16 @@ class PPO:
     def load_state_dict(self, state: dict) -> None:
         self.model.load_state_dict(state["model"])
         saved = state["optimizer"]
-        if len(saved["param_groups"]) != len(self.optimizer.param_groups):
+        n = len(saved["param_groups"])
+        if n != len(self.optimizer.param_groups):
             # saved with the critic's lr shared (one group) or apart (two): each weight keeps
             # its moments, the lr of the policy's group carries over (a resume with critic_lr
             # turned on or off)
-            layouts = {1: [list(self.model.parameters())],
-                       2: [g["params"] for g in optimizer_groups(
-                           self.model, dataclasses.replace(self.cfg, critic_lr=1.0))]}
-            if len(saved["param_groups"]) not in layouts:
-                raise ValueError(f"a PPO optimizer state with {len(saved['param_groups'])} "
-                                 f"parameter groups: this one has "
-                                 f"{len(self.optimizer.param_groups)}")
+            if n not in (1, 2):
+                raise ValueError(f"a PPO optimizer state with {n} parameter groups: this one "
+                                 f"has {len(self.optimizer.param_groups)}")
             saved = convert_optimizer_state(saved, self.optimizer,
-                                            layouts[len(saved["param_groups"])])
+                                            param_layout(self.model, split=n == 2))
         self.optimizer.load_state_dict(saved)
         self.generator.set_state(state["generator"])
         self._noise = state.get("noise")
