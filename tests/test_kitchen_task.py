@@ -221,15 +221,18 @@ def test_kitchen_approach_pays_only_progress_beyond_the_best_distance():
     assert kt.approach(ctx)[0] == 0.0
 
 
-def _drawer_env(paths):
-    env = _env(paths, n=2, terminations={}).envs[0]
+def _drawer_env(paths, sleep=False):
+    env = _env(paths, n=2, terminations={}, sleep=sleep).envs[0]
     env.reset()
     return env, env.env, 1  # env 1 of a scene has the drawer task
 
 
-def test_drawer_reward_rises_when_a_scripted_pull_opens_it(paths):
-    visual, k, i = _drawer_env(paths)
-    assert k.is_drawer[i]
+@pytest.mark.parametrize("sleep", [False, True])
+def test_drawer_reward_rises_when_a_scripted_pull_opens_it(paths, sleep):
+    """With ``env.sleep`` too: each pull is a reset that moves the drawer, which wakes it
+    (were it asleep) where it was put."""
+    visual, k, i = _drawer_env(paths, sleep)
+    assert k.is_drawer[i] and k.sim.sleep == sleep
     d, j = k.scene.drawers, k.drawer[i]
     k.t[:] = k.contact_start  # told to grasp: the drawer term is on
     rewards, opened = [], []

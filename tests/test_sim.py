@@ -224,3 +224,20 @@ def test_hand_contact_force_under_a_weight():
     assert (np.linalg.norm(force[:, index3], axis=-1) > 1.0).all()
     assert (force[:, index3, 2] > 0).all()
     assert np.abs(np.delete(force, index3, axis=1)).max() < 1e-9
+
+
+def test_sleep_is_set_on_a_copy_of_the_model_and_only_the_cpu_backend_takes_it(model):
+    """``sleep`` turns MuJoCo's flag on or off in a copy (the caller's model keeps its own);
+    a humanoid alone never sleeps; the Warp backend refuses sleep before it loads Warp."""
+    from pdc.sim.factory import make_simulator
+    flag = int(mujoco.mjtEnableBit.mjENBL_SLEEP)
+    before = model.opt.enableflags
+    sim = CpuSimulator(model, 2, num_threads=1, sleep=True)
+    assert sim.sleep and model.opt.enableflags == before and not before & flag
+    for _ in range(3):
+        sim.step()
+    assert sim.asleep().shape == (2, model.ntree) and not sim.asleep().any()
+    assert not CpuSimulator(model, 1, num_threads=1).sleep
+    assert make_simulator("cpu", model, 1, num_threads=1, sleep=True).sleep
+    with pytest.raises(ValueError, match="sleep is a cpu-backend option"):
+        make_simulator("warp", model, 1, sleep=True)

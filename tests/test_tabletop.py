@@ -316,6 +316,59 @@ def test_same_seed_same_rollout(inputs):
     assert torch.equal(out[0][0], out[1][0]) and torch.equal(out[0][1], out[1][1])
 
 
+def test_sleep_takes_resting_objects_out_and_a_touch_or_a_reset_brings_them_back(inputs):
+    """``env.sleep``: the objects at rest (parked on the floor, or on the table) fall asleep and
+    their contacts leave the step; a reset that moves one wakes it at its new pose, and a
+    hand on the sleeping object wakes it and reads as a touch, as without sleep."""
+    env = _env(inputs, n=2, sleep=True)
+    assert env.sim.sleep
+    env.reset()
+    model = env.scene.model
+    humanoid = model.body_treeid[model.body("Pelvis").id]  # actuated: never asleep
+    objects = [model.body_treeid[model.body(f"{o}/object").id] for o in env.scene.grasps.objects]
+    assert sorted([humanoid, *objects]) == list(range(model.ntree))
+    for _ in range(10):
+        env.step(torch.zeros(2, 48))
+    asleep = env.sim.asleep()
+    assert asleep.shape == (2, model.ntree)
+    assert not asleep[:, humanoid].any() and asleep[:, objects].all()
+    # moved by a reset: awake at once, at the pose it was given
+    state = env.sim.state()
+    hand_pos, _, _, _ = env._hand_and_pregrasp(state)
+    used = env.scene.grasps.hand_used[env.seq[0]]
+    side = int(np.flatnonzero(used)[0])
+    qpos = state.qpos.copy()
+    adr = env.scene.obj_qpos[env.obj[0]]
+    qpos[0, adr:adr + 3] = hand_pos[0, side, 0]  # the object onto the used hand (as below)
+    env.sim.reset(np.arange(1), qpos[:1], np.zeros_like(state.qvel[:1]))
+    assert not env.sim.asleep()[0].any() and env.sim.asleep()[1, objects].all()
+    pos, _ = env._object_pose(env.sim.state())
+    np.testing.assert_allclose(pos[0], hand_pos[0, side, 0], atol=1e-9)
+    env.sim.step()
+    touch = env._touch(env.sim.state())[0]
+    assert touch[side] and not touch[1 - side]
+    env.close()
+
+
+def test_sleep_leaves_the_humanoid_and_the_task_as_without(inputs):
+    """The same seed and actions with and without sleep: after a second the humanoid's bodies
+    are the same bit for bit, and the rewards within 1e-4 (no object is touched; a sleeping
+    object stops creeping on its support, at about 1e-5 of reward)."""
+    out = []
+    for sleep in (False, True):
+        env = _env(inputs, seed=3, sleep=sleep)
+        env.reset()
+        z = torch.Generator().manual_seed(2)
+        rewards = []
+        for _ in range(30):
+            _, rew, *_ = env.step(0.3 * torch.randn(3, 48, generator=z))
+            rewards.append(rew)
+        out.append((env.sim.state().body_pos, torch.stack(rewards)))
+        env.close()
+    np.testing.assert_array_equal(out[1][0], out[0][0])  # islands apart: bit for bit
+    torch.testing.assert_close(out[1][1], out[0][1], atol=1e-4, rtol=0)
+
+
 def test_touch_sensor_sees_the_hand_on_the_object(inputs):
     """Put the used wrist exactly at its pre-grasp beside the object: the touch sensor of that
     hand reads contact once the fingers close on it, the other hand's does not."""

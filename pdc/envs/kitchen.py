@@ -70,6 +70,8 @@ class KitchenConfig:
     drawer_pregrasp: tuple[float, float] = (0.08, 0.03)  # m out of the handle: wrist, fingers
     search_fraction: float = 0.0005   # of camera 0's pixels on the target: Succ_search (4 at 80 px)
     future_step: float = 0.1          # s between the points of the future contact schedule
+    sleep: bool = False               # MuJoCo's sleeping islands for objects and drawers at
+                                      # rest (cpu backend; docs/sim.md, "Sleeping")
     rewards: dict = field(default_factory=_kitchen_rewards)
     terminations: dict = field(default_factory=_default_terminations)
 

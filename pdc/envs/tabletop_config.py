@@ -51,6 +51,9 @@ class TabletopConfig:
     success_distance: float = 0.25    # m to the marker: the object reached it
     future_step: float = 0.1          # s between the points of the future contact schedule
     device_resident: bool = False     # the step's math in torch on the simulator's device
+    sleep: bool = False               # MuJoCo's sleeping islands: objects at rest (parked, or
+                                      # waiting on the table) leave the pipeline until touched
+                                      # (cpu backend; docs/sim.md, "Sleeping")
     observe_pregrasp: bool = False    # the oracle also reads each used wrist's offset to its
                                       # pre-grasp (+18 privileged dims; docs/tabletop.md)
     action_repeat: int = 1            # control steps each action is held for (one decision:

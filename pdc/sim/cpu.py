@@ -6,10 +6,15 @@ time, ...). A ``step()`` is one Batch call: ``substeps`` ``mj_step`` per env on
 new state (``mjSTAGE_VEL``) so that body poses and velocities describe the state returned.
 Results are bit-identical to a loop over one ``MjData`` per env, at any thread count.
 docs/sim.md has the measurements behind choosing Batch over ``mujoco.rollout``.
+
+``sleep=True`` turns on MuJoCo's sleeping islands (docs/sim.md, "Sleeping"): a passive body
+(an object, not the actuated humanoid) that has come to rest is taken out of the pipeline,
+its contacts with the floor or the table skipped, until it is touched or moved.
 """
 
 from __future__ import annotations
 
+import copy
 import logging
 import os
 
@@ -33,6 +38,14 @@ _NONE = int(mujoco.mjtStage.mjSTAGE_NONE)
 _PERSISTENT = int(mujoco.mjtEnableBit.mjENBL_SLEEP) | int(mujoco.mjtEnableBit.mjENBL_IPC)
 
 
+def with_sleep(model: mujoco.MjModel, sleep: bool) -> mujoco.MjModel:
+    """A copy of ``model`` with MuJoCo's sleep flag (``mjENBL_SLEEP``) on or off."""
+    out = copy.copy(model)
+    flag = int(mujoco.mjtEnableBit.mjENBL_SLEEP)
+    out.opt.enableflags = (out.opt.enableflags | flag) if sleep else (out.opt.enableflags & ~flag)
+    return out
+
+
 def available_cpus() -> int:
     """CPUs this process may run on (its affinity mask), at least 1."""
     try:
@@ -44,13 +57,18 @@ def available_cpus() -> int:
 class CpuSimulator(Simulator):
     """``num_envs`` copies of ``model`` on ``num_threads`` native threads (default: all CPUs
     of this process). ``max_qvel`` bounds |qvel| (rad/s, m/s) before an env counts as
-    unstable."""
+    unstable. ``sleep``: None keeps the model's own sleep flag; True or False sets it on a copy
+    of ``model`` (the caller's model is not changed)."""
 
     def __init__(self, model: mujoco.MjModel, num_envs: int, substeps: int = 4,
-                 num_threads: int | None = None, max_qvel: float = 1e3):
+                 num_threads: int | None = None, max_qvel: float = 1e3,
+                 sleep: bool | None = None):
+        if sleep is not None:
+            model = with_sleep(model, sleep)
         super().__init__(model, num_envs, substeps)
         self.num_threads = int(num_threads) if num_threads else available_cpus()
         self.max_qvel = float(max_qvel)
+        self.sleep = bool(model.opt.enableflags & int(mujoco.mjtEnableBit.mjENBL_SLEEP))
         persistent = bool(model.opt.enableflags & _PERSISTENT)
         self._batch = Batch(model, self.num_envs, self.num_threads, persistent=persistent)
         b = self._batch
@@ -60,6 +78,8 @@ class CpuSimulator(Simulator):
         self._xpos, self._xquat = b.bind("xpos"), b.bind("xquat")
         self._cvel, self._com = b.bind("cvel"), b.bind("subtree_com")
         self._sensordata = b.bind("sensordata")
+        self._tree_asleep = b.bind("tree_asleep") if self.sleep else None
+        self._ntree = int(model.ntree)
         self._seen = np.zeros((self.num_envs, UNSTABLE_WARNINGS.size), np.int64)
         self._pending = np.zeros(self.num_envs, bool)  # found unstable at reset
         self._reset_default(np.arange(self.num_envs))
@@ -118,6 +138,13 @@ class CpuSimulator(Simulator):
             contact_force=force.reshape(self.num_envs, -1, 3),
             qpos=np.array(self._qpos), qvel=np.array(self._qvel),
             sensordata=np.array(self._sensordata), time=np.array(self._time))
+
+    def asleep(self) -> np.ndarray:
+        """[N, ntree] bool: the kinematic trees MuJoCo has put to sleep in each env (none
+        without ``sleep``; the actuated humanoid never sleeps)."""
+        if self._tree_asleep is None:
+            return np.zeros((self.num_envs, self._ntree), bool)
+        return np.asarray(self._tree_asleep) >= 0
 
     def close(self) -> None:
         self._batch = None

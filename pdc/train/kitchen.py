@@ -131,6 +131,7 @@ def make_kitchen_env(cfg: TrainKitchenConfig, inputs: KitchenPaths, scene_split:
         scene = build_kitchen_scene(folder, inputs.objects, inputs.pregrasps, object_split)
         sim = make_simulator(cfg.sim_backend, scene.model, envs_per_scene,
                              substeps=cfg.substeps, num_threads=cfg.num_threads or None,
+                             sleep=cfg.env.sleep,
                              device=distributed.sim_device(cfg.sim_backend, cfg.sim_device)
                              or None)
         env = KitchenEnv(env_cfg, scene, library, sim, np.random.default_rng([seed, k]), latent,

@@ -126,7 +126,7 @@ def make_tabletop_env(env_cfg: TabletopConfig, num_envs: int, substeps: int, num
     latent = LatentActions.load(inputs.prior, basis=env_cfg.latent_basis) \
         if env_cfg.action_space == "latent" else None
     sim = make_simulator(sim_backend, scene.model, num_envs, substeps=substeps,
-                         num_threads=num_threads or None,
+                         num_threads=num_threads or None, sleep=env_cfg.sleep,
                          device=distributed.sim_device(sim_backend, sim_device) or None)
     cfg = dataclasses.replace(env_cfg, num_envs=num_envs)
     return TabletopEnv(cfg, scene, library, sim, np.random.default_rng(seed), latent)
