@@ -808,3 +808,31 @@ def test_kl_probe_resumes_an_oracle_checkpoint_and_probes_its_update(inputs, tmp
     assert 0 < out["held_lr"] <= cfg.ppo.lr_max
     with pytest.raises(SystemExit, match="no checkpoint"):
         main([str(tmp_path), "--lrs", "0"])
+
+
+def test_oracle_eval_gives_each_seeds_median_and_the_pooled_one(inputs, tmp_path, capsys):
+    """``pdc.tools.oracle_eval`` (docs/prior.md, twenty-fifth session): a model folder's
+    oracle over two seeds; the same seed gives the same figures, the pooled median is that of
+    every episode, its interval holds it, and the CLI prints the JSON."""
+    import dataclasses as dc
+    from pdc.tools.oracle_eval import evaluate_seeds, main
+    from pdc.train.oracle import TrainOracleConfig, make_policy
+    from pdc.train.policy_io import save_policy
+    cfg = from_dict(TrainOracleConfig, {"num_envs": 2, "env": {"latent_basis": 8},
+                                        "model": {"actor_hidden": [16], "critic_hidden": [16]}})
+    env = _env(inputs, n=2, latent_basis=8)
+    policy = make_policy(cfg, env.obs_dim, env.act_dim)
+    env.close()
+    save_policy(tmp_path / "m", policy, {
+        "train_oracle": dc.asdict(cfg), "obs_dim": env.obs_dim, "act_dim": env.act_dim,
+        "inputs": {k: str(v) for k, v in dc.asdict(inputs).items()}, "revision": "test"}, "")
+    a = evaluate_seeds(tmp_path / "m", [1, 2], envs=2, rounds=1, threads=1)
+    b = evaluate_seeds(tmp_path / "m", [1], envs=2, rounds=1, threads=1)
+    assert a["seeds"]["1"] == b["seeds"]["1"] and a["seeds"]["1"]["episodes"] == 2
+    assert a["pooled"]["episodes"] == 4
+    lo, hi = a["pooled"]["median_95_m"]
+    assert lo <= a["pooled"]["median_m"] <= hi
+    assert main([str(tmp_path / "m"), "--seeds", "1", "--envs", "2", "--rounds", "1",
+                 "--threads", "1"]) == 0
+    out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert out["seeds"]["1"] == b["seeds"]["1"]
