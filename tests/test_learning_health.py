@@ -138,3 +138,22 @@ def test_kl_probe_measures_each_rate_from_one_state_and_leaves_the_learner_as_it
         torch.testing.assert_close(a, b, rtol=0, atol=0)
     with pytest.raises(RuntimeError, match="collected rollout"):
         kl_by_lr(ppo, [1e-5])  # the update consumed the rollout
+
+
+def test_explained_variance_of_the_critic_by_hand():
+    """``pdc.rl.kl_probe.explained_variance``: 1 where the values are the returns, 0 where
+    they are the returns' mean, 1 - Var(error) / Var(returns) in between; it needs a
+    rollout."""
+    from types import SimpleNamespace
+
+    from pdc.rl.kl_probe import explained_variance
+    ret = torch.tensor([[1.0, 2.0], [3.0, 6.0]])
+
+    def ppo(values):
+        return SimpleNamespace(storage=SimpleNamespace(data={"returns": ret, "values": values}))
+    assert explained_variance(ppo(ret.clone())) == pytest.approx(1.0)
+    assert explained_variance(ppo(torch.full_like(ret, float(ret.mean())))) == pytest.approx(0.0)
+    half = ret.mean() + 0.5 * (ret - ret.mean())  # the error is half the deviation
+    assert explained_variance(ppo(half)) == pytest.approx(0.75)
+    with pytest.raises(RuntimeError, match="collected rollout"):
+        explained_variance(SimpleNamespace(storage=SimpleNamespace(data={})))

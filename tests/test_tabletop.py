@@ -806,6 +806,7 @@ def test_kl_probe_resumes_an_oracle_checkpoint_and_probes_its_update(inputs, tmp
     kls = [r["approx_kl"] for r in out["rows"]]
     assert kls[0] == 0.0 and 0.0 < kls[1] < kls[2], kls
     assert 0 < out["held_lr"] <= cfg.ppo.lr_max
+    assert out["explained_variance"] <= 1.0  # a one-iteration critic: any value below 1
     with pytest.raises(SystemExit, match="no checkpoint"):
         main([str(tmp_path), "--lrs", "0"])
 

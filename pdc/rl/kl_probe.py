@@ -61,6 +61,18 @@ def kl_by_lr(ppo, lrs) -> list[dict[str, float]]:
     return rows
 
 
+def explained_variance(ppo) -> float:
+    """1 - Var(returns - values) / Var(returns) over the collected rollout in ``ppo``'s
+    storage (after ``compute_returns``): the share of the returns' variance the critic's
+    values account for (1: all of it; 0 or less: no better than their mean)."""
+    st = ppo.storage.data
+    if "returns" not in st:
+        raise RuntimeError("explained_variance needs a collected rollout (compute_returns first)")
+    ret, val = st["returns"].flatten().double(), st["values"].flatten().double()
+    var = float(ret.var())
+    return float("nan") if var == 0.0 else 1.0 - float((ret - val).var()) / var
+
+
 def lr_for_kl(rows: list[dict[str, float]], kl: float) -> float | None:
     """The rate whose update reaches ``kl``: log-log between the two probed rates around it
     (rates > 0 with a KL > 0); None where no two probed rates bracket it."""

@@ -11,7 +11,8 @@ state, the rate held fixed. The inputs are the checkpoint's own (its config) unl
 Printed per rate, and as one JSON line last: the update's mean approximate KL, clip fraction
 and policy / critic gradient norms, the lr the checkpoint's adaptive rule held, and the rate
 that would reach the run's ``desired_kl`` (log-log between the probed rates; null where they
-do not bracket it).
+do not bracket it); and the critic's explained variance on the collected rollout
+(``explained_variance``: 1 - Var(returns - values) / Var(returns)).
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ import torch
 
 from pdc.config import from_dict
 from pdc.rl.checkpoint import latest_checkpoint, load_checkpoint
-from pdc.rl.kl_probe import kl_by_lr, lr_for_kl
+from pdc.rl.kl_probe import explained_variance, kl_by_lr, lr_for_kl
 from pdc.rl.runner import Runner
 from pdc.train.oracle import TabletopPaths, TrainOracleConfig, make_policy, make_tabletop_env
 
@@ -71,6 +72,7 @@ def probe(checkpoint: Path, lrs: list[float], paths: dict[str, Path] | None = No
     if runner.obs is None:
         runner.obs = env.reset()
     runner.collect()
+    ev = explained_variance(runner.ppo)
     rows = kl_by_lr(runner.ppo, lrs)
     env.close()
     env.sim.close()
@@ -79,6 +81,7 @@ def probe(checkpoint: Path, lrs: list[float], paths: dict[str, Path] | None = No
             "samples_per_update": cfg.ppo.horizon * cfg.num_envs,
             "action_sigma": float(sigma), "held_lr": held_lr, "desired_kl": target,
             "lr_for_desired_kl": lr_for_kl(rows, target) if target > 0 else None,
+            "explained_variance": ev,
             "rows": rows}
 
 
@@ -103,7 +106,8 @@ def main(argv: list[str] | None = None) -> int:
              if getattr(args, k) is not None}
     out = probe(args.checkpoint, lrs, named, args.threads, args.seed)
     print(f"{out['checkpoint']}: iteration {out['iteration']}, std {out['action_sigma']:.3f}, "
-          f"lr held {out['held_lr']:.2e}")
+          f"lr held {out['held_lr']:.2e}, the critic explains {out['explained_variance']:.3f} of "
+          "the returns' variance")
     for r in out["rows"]:
         print(f"  lr {r['lr']:.1e}: KL {r['approx_kl']:.4f}, clip {r['clip_fraction']:.3f}, "
               f"grad {r['grad_norm']:.1f} (critic {r['value_grad_norm']:.1f})")
