@@ -30,7 +30,7 @@ def make_simulator(backend: str, model: mujoco.MjModel, num_envs: int, substeps:
     if backend == "warp":
         if sleep:
             raise ValueError("sleep is a cpu-backend option: MuJoCo Warp has no sleeping "
-                             "islands (set sim_sleep: false with sim_backend: warp)")
+                             "islands (set env.sleep: false with sim_backend: warp)")
         from pdc.sim.warp import WarpSimulator
         return WarpSimulator(model, num_envs, substeps=substeps, device=device or None, **kwargs)
     raise ValueError(f"unknown simulation backend {backend!r}; choose one of {list(BACKENDS)}")
