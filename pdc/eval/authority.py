@@ -79,7 +79,6 @@ class AuthorityConfig:
         check_start_frames(self.start_frames)
 
 
-
 def authority_starts(lib: MotionLibrary, starts: int, start_frames: str = "standing",
                      min_head_height: float = 1.3) -> tuple[np.ndarray, np.ndarray]:
     """(clips [starts], frames within them [starts]) the closed-loop check starts from:

@@ -229,14 +229,15 @@ def _authority(m: dict) -> dict:
     held for the second too (``held``, ``held_up``) when that was measured."""
     authority = m.get("authority") or {}
     in_basis = authority.get("basis") or {}
-    if isinstance(in_basis.get("s1"), dict) and "wrist_spread_m" in in_basis["s1"]:
-        return {**_spread(in_basis["s1"]),
-                **_spread((in_basis.get("held") or {}).get("s1"), held=True)}
-    scales = [k for k, v in authority.items() if isinstance(v, dict) and "wrist_spread_m" in v]
-    if not scales:
-        return {}
-    return {**_spread(authority[scales[0]]),
-            **_spread((authority.get("held") or {}).get(scales[0]), held=True)}
+    if _spread(in_basis.get("s1")):
+        figures, scale = in_basis, "s1"
+    else:
+        scales = [k for k, v in authority.items() if _spread(v)]
+        if not scales:
+            return {}
+        figures, scale = authority, scales[0]
+    return {**_spread(figures[scale]),
+            **_spread((figures.get("held") or {}).get(scale), held=True)}
 
 
 def _spread(a: dict | None, held: bool = False) -> dict:

@@ -39,9 +39,12 @@ _PERSISTENT = int(mujoco.mjtEnableBit.mjENBL_SLEEP) | int(mujoco.mjtEnableBit.mj
 
 
 def with_sleep(model: mujoco.MjModel, sleep: bool) -> mujoco.MjModel:
-    """A copy of ``model`` with MuJoCo's sleep flag (``mjENBL_SLEEP``) on or off."""
-    out = copy.copy(model)
+    """``model`` with MuJoCo's sleep flag (``mjENBL_SLEEP``) on or off: itself where the flag
+    is already so, else a copy."""
     flag = int(mujoco.mjtEnableBit.mjENBL_SLEEP)
+    if bool(model.opt.enableflags & flag) == sleep:
+        return model
+    out = copy.copy(model)
     out.opt.enableflags = (out.opt.enableflags | flag) if sleep else (out.opt.enableflags & ~flag)
     return out
 
@@ -57,8 +60,8 @@ def available_cpus() -> int:
 class CpuSimulator(Simulator):
     """``num_envs`` copies of ``model`` on ``num_threads`` native threads (default: all CPUs
     of this process). ``max_qvel`` bounds |qvel| (rad/s, m/s) before an env counts as
-    unstable. ``sleep``: None keeps the model's own sleep flag; True or False sets it on a copy
-    of ``model`` (the caller's model is not changed)."""
+    unstable. ``sleep``: None keeps the model's own sleep flag; True or False sets it
+    (``with_sleep``: on a copy where it differs, the caller's model is not changed)."""
 
     def __init__(self, model: mujoco.MjModel, num_envs: int, substeps: int = 4,
                  num_threads: int | None = None, max_qvel: float = 1e3,

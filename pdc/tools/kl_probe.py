@@ -55,11 +55,10 @@ def probe(checkpoint: Path, lrs: list[float], paths: dict[str, Path] | None = No
         raise SystemExit(f"{path}: not a train_oracle checkpoint (its config has no "
                          "train_oracle section)")
     cfg = from_dict(TrainOracleConfig, config["train_oracle"], f"{path}: train_oracle")
-    given = {**{k: Path(v) for k, v in config.get("inputs", {}).items()}, **(paths or {})}
-    missing = [f.name for f in dataclasses.fields(TabletopPaths) if f.name not in given]
-    if missing:
-        raise SystemExit(f"{path}: no {', '.join(missing)} in its config; name them")
-    inputs = TabletopPaths(**{f.name: given[f.name] for f in dataclasses.fields(TabletopPaths)})
+    try:
+        inputs = TabletopPaths.from_config(config, paths)
+    except ValueError as exc:
+        raise SystemExit(f"{path}: {exc}; name them")
     torch.set_num_threads(threads)
     env = make_tabletop_env(cfg.env, cfg.num_envs, cfg.substeps, threads, seed, inputs)
     policy = make_policy(cfg, env.obs_dim, env.act_dim)

@@ -25,7 +25,7 @@ import numpy as np
 import torch
 
 from pdc.config import from_dict
-from pdc.eval.tabletop import evaluate_tabletop
+from pdc.eval.tabletop import evaluate_tabletop, summarize
 from pdc.train.oracle import (TabletopPaths, TrainOracleConfig, deterministic, load_oracle,
                               make_tabletop_env)
 
@@ -40,15 +40,16 @@ def median_interval(d: np.ndarray, resamples: int = RESAMPLES) -> list[float]:
 
 
 def figures(episodes: list[dict]) -> dict:
-    """Median (and its interval), mean, pick-up and success rates of evaluation records."""
+    """The stage's summary (``summarize``) of evaluation records, cut to the median (with its
+    interval), the mean, and the pick-up and success rates."""
     d = np.array([e["pregrasp_distance_m"] for e in episodes], dtype=np.float64)
     d = d[np.isfinite(d)]
     if not d.size:
         raise ValueError("no episode reached contact start")
-    return {"episodes": len(episodes), "median_m": float(np.median(d)),
-            "median_95_m": median_interval(d), "mean_m": float(d.mean()),
-            "pick_rate": float(np.mean([e["picked"] for e in episodes])),
-            "success_rate": float(np.mean([e["success"] for e in episodes]))}
+    s = summarize(episodes)
+    return {"episodes": s["episodes"], "median_m": s["pregrasp_distance_median_m"],
+            "median_95_m": median_interval(d), "mean_m": s["pregrasp_distance_m"],
+            "pick_rate": s["pick_rate"], "success_rate": s["success_rate"]}
 
 
 def evaluate_seeds(folder: Path, seeds: list[int], envs: int, rounds: int, split: str = "train",
@@ -56,12 +57,10 @@ def evaluate_seeds(folder: Path, seeds: list[int], envs: int, rounds: int, split
     """The module docstring's figures for the oracle in model folder ``folder``."""
     policy, resolved = load_oracle(folder)
     cfg = from_dict(TrainOracleConfig, resolved["train_oracle"], f"{folder}/config.json")
-    given = resolved.get("inputs", {})
-    missing = [f.name for f in dataclasses.fields(TabletopPaths) if f.name not in given]
-    if missing:
-        raise SystemExit(f"{folder}/config.json: no input path for {', '.join(missing)}")
-    inputs = TabletopPaths(**{f.name: Path(given[f.name])
-                              for f in dataclasses.fields(TabletopPaths)})
+    try:
+        inputs = TabletopPaths.from_config(resolved)
+    except ValueError as exc:
+        raise SystemExit(f"{folder}/config.json: {exc}")
     env_cfg = dataclasses.replace(cfg.env, split=split, sleep=sleep)
     env = make_tabletop_env(env_cfg, envs, cfg.substeps, threads, cfg.seed, inputs)
     per_seed, every = {}, []

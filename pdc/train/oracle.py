@@ -92,6 +92,17 @@ class TabletopPaths:
                    pregrasps=Path(args.pregrasps), motions=Path(args.motions),
                    prior=Path(args.prior))
 
+    @classmethod
+    def from_config(cls, config: dict, named: dict | None = None) -> "TabletopPaths":
+        """From a checkpoint's or a model folder's config (its ``inputs``), the paths in
+        ``named`` replacing those; ValueError naming the inputs neither gives."""
+        given = {**{k: Path(v) for k, v in config.get("inputs", {}).items()},
+                 **{k: Path(v) for k, v in (named or {}).items()}}
+        missing = [f.name for f in dataclasses.fields(cls) if f.name not in given]
+        if missing:
+            raise ValueError(f"no {', '.join(missing)} in its config")
+        return cls(**{f.name: given[f.name] for f in dataclasses.fields(cls)})
+
 
 def add_input_flags(parser) -> None:
     """The inputs every tabletop training stage reads, as argparse flags (defaults: the
