@@ -302,7 +302,9 @@ def test_each_evaluate_task_writes_its_rows(task, tmp_path):
     else:
         (row,) = rows.values()
         assert row["samples"] == 153600 and "hours" not in row
-        assert row.get("upright") == (0.9375 if task == "prior" else None)
+        # ``upright`` is the authority's share, in the prior's training row only: the evaluated
+        # prior's standing check stays in its details
+        assert "upright" not in row
 
 
 def test_the_evaluate_stage_writes_headline_and_details(tmp_path):

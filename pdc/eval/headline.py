@@ -3,14 +3,14 @@
 ``dvc metrics show`` prints one row per metrics file and one column per key found in any of
 them, ``dvc exp show`` one column per file and key, and ``dvc metrics diff`` one line per
 changed key. So the pipeline's metrics files share one small vocabulary of short keys,
-``COLUMNS`` (17 of them: the paper's metrics, the prior's authority, what the data stages
-kept, ``samples``), and hold one flat row each: a stage that has several rows of figures (the
-untrained policy beside the trained one, a kitchen's scene x object splits, an evaluated
-model's object splits) writes one file per row, ``ROW_FILES`` naming them
-(``metrics/phc_x.json`` and ``metrics/phc_x_untrained.json``; ``row_path``). The whole
-pipeline's ``dvc metrics show`` is then 17 columns by 24 rows, under 200 characters wide. Everything else (per clip, per
-object, per scene, recordings, seeds, settings, iterations, wall-clock timings) goes to the
-stage's details file, a plain JSON output beside it (``metrics/<name>_details.json``, or the
+``COLUMNS`` (the paper's metrics, the prior's authority, what the data stages kept,
+``samples``; one meaning each, whichever file holds it), and hold one flat row each: a stage
+that has several rows of figures (the untrained policy beside the trained one, a kitchen's
+scene x object splits, an evaluated model's object splits) writes one file per row,
+``ROW_FILES`` naming them (``metrics/phc_x.json`` and ``metrics/phc_x_untrained.json``;
+``row_path``). The whole pipeline's ``dvc metrics show`` is then one page, under 200
+characters wide. Everything else (per clip, per object, per scene, recordings, seeds,
+settings, iterations, wall-clock timings) goes to the stage's details file, a plain JSON output beside it (``metrics/<name>_details.json``, or the
 ``stats.json`` of a data stage's output folder), which the report and ``play`` read.
 
 A row is a flat dict from ``COLUMNS`` keys to numbers (None for a metric undefined in a run,
@@ -47,7 +47,8 @@ COLUMNS = {
     "vel": "E_vel (mm/frame): velocity error",
     "wrist": "authority: spread (std across rollouts) of a wrist's position after 1 s of "
              "latents in the task policy's action space, the smaller of the two wrists (m)",
-    "upright": "share of rollouts still upright after 5 s of prior latents",
+    "upright": "authority: share of those rollouts still upright after 5 s (1 s of latents, "
+               "then the prior's mean)",
     "held": "the wrist spread with one latent per rollout held for the 1 s (a command) (m)",
     "held_up": "share of those held-latent rollouts still upright after 5 s",
     "pick": "pick-up rate",
@@ -247,12 +248,6 @@ def _spread(a: dict | None, held: bool = False) -> dict:
     return {wrist: min(a["wrist_spread_m"].values()), upright: a.get("upright_frac")}
 
 
-def _standing(st: dict | None) -> dict:
-    """The standing check's share of prior-latent rollouts still up, as ``upright``."""
-    prior = (st or {}).get("prior") or {}
-    return {"upright": prior["still_up_frac"]} if "still_up_frac" in prior else {}
-
-
 # -- the training and data stages ---------------------------------------------------------------
 def imitator_headline(m: dict) -> dict[str, dict]:
     """``train_imitator``: PHC's five metrics and the samples; the untrained policy's row."""
@@ -318,8 +313,9 @@ def eval_imitation_rows(models: dict) -> dict[str, dict]:
 
 def eval_prior_rows(models: dict) -> dict[str, dict]:
     m = models.get("pulse_x")
-    return {"": {**pick(m.get("summary"), IMITATION), **_standing(m.get("standing")),
-                 **_compute(m)}} if m else {}
+    # the student's imitation only: its standing check stays in the details (``standing``), as
+    # ``upright`` is the authority's share (the training stage's row), not the standing check's
+    return {"": {**pick(m.get("summary"), IMITATION), **_compute(m)}} if m else {}
 
 
 def eval_tabletop_rows(models: dict) -> dict[str, dict]:
