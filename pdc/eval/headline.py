@@ -10,8 +10,9 @@ scene x object splits, an evaluated model's object splits) writes one file per r
 ``ROW_FILES`` naming them (``metrics/phc_x.json`` and ``metrics/phc_x_untrained.json``;
 ``row_path``). The whole pipeline's ``dvc metrics show`` is then one page, under 200
 characters wide. Everything else (per clip, per object, per scene, recordings, seeds,
-settings, iterations, wall-clock timings) goes to the stage's details file, a plain JSON output beside it (``metrics/<name>_details.json``, or the
-``stats.json`` of a data stage's output folder), which the report and ``play`` read.
+settings, iterations, wall-clock timings) goes to the stage's details file, a plain JSON
+output beside it (``metrics/<name>_details.json``, or the ``stats.json`` of a data stage's
+output folder), which the report and ``play`` read.
 
 A row is a flat dict from ``COLUMNS`` keys to numbers (None for a metric undefined in a run,
 such as E_pos when nothing was picked up): no strings, lists, booleans or nesting, no other
