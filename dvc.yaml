@@ -5,12 +5,18 @@ stages:
     cmd: python stages/mini_data.py --out data/raw/mini
     deps:
       - stages/mini_data.py
-      - pdc/data/mini
+      - pdc/__init__.py
+      - pdc/config.py
+      - pdc/data/__init__.py
       - pdc/data/grab_ids.py
+      - pdc/data/mini
       - pdc/data/npz.py
       - pdc/data/rotations.py
-      - pdc/humanoid
-      - pdc/config.py
+      - pdc/humanoid/__init__.py
+      - pdc/humanoid/builder.py
+      - pdc/humanoid/kinematics.py
+      - pdc/humanoid/skeleton.py
+      - pdc/humanoid/smplx_model.py
     params:
       - mini_data
     outs:
@@ -23,18 +29,25 @@ stages:
       --out data/processed/motions --metrics metrics/retarget.json --no-progress
     deps:
       - stages/retarget.py
-      - pdc/data/amass.py
-      - pdc/data/grab.py
-      - pdc/data/safe_npz.py
-      - pdc/data/npz.py
-      - pdc/data/rotations.py
-      - pdc/data/retarget.py
-      - pdc/data/motionlib.py
-      - pdc/data/build_library.py
-      - pdc/eval/headline.py
-      - pdc/io.py
-      - pdc/humanoid
+      - pdc/__init__.py
       - pdc/config.py
+      - pdc/data/__init__.py
+      - pdc/data/amass.py
+      - pdc/data/build_library.py
+      - pdc/data/grab.py
+      - pdc/data/motionlib.py
+      - pdc/data/npz.py
+      - pdc/data/retarget.py
+      - pdc/data/rotations.py
+      - pdc/data/safe_npz.py
+      - pdc/eval/__init__.py
+      - pdc/eval/headline.py
+      - pdc/humanoid/__init__.py
+      - pdc/humanoid/builder.py
+      - pdc/humanoid/kinematics.py
+      - pdc/humanoid/skeleton.py
+      - pdc/humanoid/smplx_model.py
+      - pdc/io.py
       - ${data.amass}
       - ${data.grab}
     params:
@@ -55,20 +68,27 @@ stages:
       --cache data/cache/coacd --metrics metrics/extract_pregrasps.json
     deps:
       - stages/extract_pregrasps.py
+      - pdc/__init__.py
       - pdc/assets
-      - pdc/data/pregrasp.py
-      - pdc/data/pregrasp_build.py
+      - pdc/config.py
+      - pdc/data/__init__.py
+      - pdc/data/amass.py
       - pdc/data/grab.py
       - pdc/data/grab_ids.py
-      - pdc/data/safe_npz.py
       - pdc/data/npz.py
-      - pdc/data/rotations.py
+      - pdc/data/pregrasp.py
+      - pdc/data/pregrasp_build.py
       - pdc/data/retarget.py
-      - pdc/data/amass.py
-      - pdc/humanoid
-      - pdc/config.py
-      - pdc/io.py
+      - pdc/data/rotations.py
+      - pdc/data/safe_npz.py
+      - pdc/eval/__init__.py
       - pdc/eval/headline.py
+      - pdc/humanoid/__init__.py
+      - pdc/humanoid/builder.py
+      - pdc/humanoid/kinematics.py
+      - pdc/humanoid/skeleton.py
+      - pdc/humanoid/smplx_model.py
+      - pdc/io.py
       - ${data.grab}
     params:
       - extract_pregrasps
@@ -90,9 +110,34 @@ stages:
       --metrics metrics/synth_kitchens.json
     deps:
       - stages/synth_kitchens.py
-      - pdc/scenes
+      - pdc/__init__.py
       - pdc/config.py
+      - pdc/data/__init__.py
+      - pdc/data/rotations.py
+      - pdc/envs/__init__.py
+      - pdc/envs/arrays.py
+      - pdc/eval/__init__.py
       - pdc/eval/headline.py
+      - pdc/humanoid/__init__.py
+      - pdc/humanoid/skeleton.py
+      - pdc/humanoid/smplx_model.py
+      - pdc/io.py
+      - pdc/scenes/__init__.py
+      - pdc/scenes/build.py
+      - pdc/scenes/config.py
+      - pdc/scenes/generate.py
+      - pdc/scenes/mjcf.py
+      - pdc/scenes/palette.py
+      - pdc/scenes/sampling.py
+      - pdc/scenes/tabletop.py
+      - pdc/scenes/urdf.py
+      - pdc/sim
+      - pdc/vision/__init__.py
+      - pdc/vision/factory.py
+      - pdc/vision/overlays.py
+      - pdc/vision/render.py
+      - pdc/vision/view.py
+      - pdc/vision/warp_render.py
     params:
       - synth_kitchens
     outs:
@@ -108,40 +153,48 @@ stages:
       --details metrics/phc_x_details.json --plots metrics/phc_x_train.csv
     deps:
       - stages/train_imitator.py
-      - pdc/train/imitator.py
-      - pdc/train/resume.py
-      - pdc/train/policy_io.py
-      - pdc/train/provenance.py
+      - pdc/__init__.py
+      - pdc/config.py
+      - pdc/data/__init__.py
+      - pdc/data/motionlib.py
+      - pdc/data/npz.py
+      - pdc/data/rotations.py
+      - pdc/envs/__init__.py
+      - pdc/envs/arrays.py
       - pdc/envs/imitation.py
       - pdc/envs/imitation_terms.py
       - pdc/envs/observations.py
       - pdc/envs/terms.py
-      - pdc/envs/arrays.py
-      - pdc/eval/imitation.py
+      - pdc/eval/__init__.py
       - pdc/eval/headline.py
+      - pdc/eval/imitation.py
+      - pdc/humanoid/__init__.py
+      - pdc/humanoid/builder.py
+      - pdc/humanoid/skeleton.py
+      - pdc/humanoid/smplx_model.py
+      - pdc/io.py
+      - pdc/models/__init__.py
+      - pdc/models/mlp.py
       - pdc/rl/__init__.py
       - pdc/rl/actor_critic.py
       - pdc/rl/checkpoint.py
       - pdc/rl/config.py
+      - pdc/rl/distributed.py
+      - pdc/rl/health.py
       - pdc/rl/history.py
       - pdc/rl/normalizer.py
       - pdc/rl/ppo.py
+      - pdc/rl/progress.py
       - pdc/rl/recurrent.py
       - pdc/rl/runner.py
-      - pdc/rl/health.py
-      - pdc/rl/distributed.py
-      - pdc/rl/progress.py
       - pdc/rl/storage.py
       - pdc/rl/vecenv.py
-      - pdc/models/__init__.py
-      - pdc/models/mlp.py
       - pdc/sim
-      - pdc/humanoid
-      - pdc/data/motionlib.py
-      - pdc/data/rotations.py
-      - pdc/data/npz.py
-      - pdc/config.py
-      - pdc/io.py
+      - pdc/train/__init__.py
+      - pdc/train/imitator.py
+      - pdc/train/policy_io.py
+      - pdc/train/provenance.py
+      - pdc/train/resume.py
       - data/processed/motions/motions.npz
     params:
       - train_imitator
@@ -170,46 +223,57 @@ stages:
       --plots metrics/pulse_x_train.csv
     deps:
       - stages/distill_prior.py
-      - pdc/train/prior.py
-      - pdc/train/prior_config.py
-      - pdc/train/imitator.py
-      - pdc/train/resume.py
-      - pdc/train/policy_io.py
-      - pdc/train/provenance.py
-      - pdc/envs/latent.py
-      - pdc/envs/residual_basis.py
-      - pdc/envs/reference_noise.py
+      - pdc/__init__.py
+      - pdc/config.py
+      - pdc/data/__init__.py
+      - pdc/data/motionlib.py
+      - pdc/data/npz.py
+      - pdc/data/rotations.py
+      - pdc/envs/__init__.py
+      - pdc/envs/arrays.py
       - pdc/envs/imitation.py
       - pdc/envs/imitation_terms.py
+      - pdc/envs/latent.py
       - pdc/envs/observations.py
+      - pdc/envs/reference_noise.py
+      - pdc/envs/residual_basis.py
       - pdc/envs/terms.py
-      - pdc/envs/arrays.py
-      - pdc/eval/imitation.py
-      - pdc/eval/standing.py
+      - pdc/eval/__init__.py
       - pdc/eval/authority.py
       - pdc/eval/headline.py
-      - pdc/rl/dagger.py
-      - pdc/rl/runner.py
-      - pdc/rl/health.py
-      - pdc/rl/distributed.py
-      - pdc/rl/ppo.py
-      - pdc/rl/recurrent.py
-      - pdc/rl/storage.py
+      - pdc/eval/imitation.py
+      - pdc/eval/standing.py
+      - pdc/humanoid/__init__.py
+      - pdc/humanoid/builder.py
+      - pdc/humanoid/skeleton.py
+      - pdc/humanoid/smplx_model.py
+      - pdc/io.py
+      - pdc/models/__init__.py
+      - pdc/models/mlp.py
+      - pdc/models/pulse.py
+      - pdc/rl/__init__.py
       - pdc/rl/actor_critic.py
-      - pdc/rl/vecenv.py
-      - pdc/rl/progress.py
       - pdc/rl/checkpoint.py
+      - pdc/rl/config.py
+      - pdc/rl/dagger.py
+      - pdc/rl/distributed.py
+      - pdc/rl/health.py
       - pdc/rl/history.py
       - pdc/rl/normalizer.py
-      - pdc/rl/config.py
-      - pdc/models/pulse.py
-      - pdc/models/mlp.py
+      - pdc/rl/ppo.py
+      - pdc/rl/progress.py
+      - pdc/rl/recurrent.py
+      - pdc/rl/runner.py
+      - pdc/rl/storage.py
+      - pdc/rl/vecenv.py
       - pdc/sim
-      - pdc/humanoid
-      - pdc/data/motionlib.py
-      - pdc/data/rotations.py
-      - pdc/config.py
-      - pdc/io.py
+      - pdc/train/__init__.py
+      - pdc/train/imitator.py
+      - pdc/train/policy_io.py
+      - pdc/train/prior.py
+      - pdc/train/prior_config.py
+      - pdc/train/provenance.py
+      - pdc/train/resume.py
       - models/phc_x
       - data/processed/motions/motions.npz
     params:
@@ -239,52 +303,72 @@ stages:
       --plots metrics/tabletop_state_train.csv
     deps:
       - stages/train_oracle.py
-      - pdc/train/oracle.py
-      - pdc/train/resume.py
-      - pdc/train/policy_io.py
-      - pdc/train/provenance.py
-      - pdc/envs/tabletop.py
-      - pdc/envs/tabletop_starts.py
-      - pdc/envs/decisions.py
-      - pdc/envs/tabletop_config.py
-      - pdc/envs/tabletop_scene.py
-      - pdc/envs/tabletop_terms.py
-      - pdc/envs/tabletop_episodes.py
-      - pdc/envs/tabletop_view.py
-      - pdc/envs/schedule.py
-      - pdc/envs/latent.py
-      - pdc/envs/residual_basis.py
-      - pdc/envs/observations.py
-      - pdc/envs/terms.py
+      - pdc/__init__.py
+      - pdc/assets/__init__.py
+      - pdc/assets/mjcf.py
+      - pdc/config.py
+      - pdc/data/__init__.py
+      - pdc/data/motionlib.py
+      - pdc/data/npz.py
+      - pdc/data/rotations.py
+      - pdc/envs/__init__.py
       - pdc/envs/arrays.py
-      - pdc/eval/tabletop.py
+      - pdc/envs/decisions.py
+      - pdc/envs/imitation.py
+      - pdc/envs/imitation_terms.py
+      - pdc/envs/latent.py
+      - pdc/envs/observations.py
+      - pdc/envs/residual_basis.py
+      - pdc/envs/schedule.py
+      - pdc/envs/tabletop.py
+      - pdc/envs/tabletop_config.py
+      - pdc/envs/tabletop_episodes.py
+      - pdc/envs/tabletop_scene.py
+      - pdc/envs/tabletop_starts.py
+      - pdc/envs/tabletop_terms.py
+      - pdc/envs/tabletop_view.py
+      - pdc/envs/terms.py
+      - pdc/eval/__init__.py
       - pdc/eval/headline.py
-      - pdc/vision
+      - pdc/eval/imitation.py
+      - pdc/eval/tabletop.py
+      - pdc/humanoid/__init__.py
+      - pdc/humanoid/builder.py
+      - pdc/humanoid/skeleton.py
+      - pdc/humanoid/smplx_model.py
+      - pdc/io.py
+      - pdc/models/__init__.py
+      - pdc/models/mlp.py
+      - pdc/models/pulse.py
       - pdc/rl/__init__.py
       - pdc/rl/actor_critic.py
       - pdc/rl/checkpoint.py
       - pdc/rl/config.py
+      - pdc/rl/distributed.py
+      - pdc/rl/health.py
       - pdc/rl/history.py
       - pdc/rl/normalizer.py
       - pdc/rl/ppo.py
+      - pdc/rl/progress.py
       - pdc/rl/recurrent.py
       - pdc/rl/runner.py
-      - pdc/rl/health.py
-      - pdc/rl/distributed.py
-      - pdc/rl/progress.py
       - pdc/rl/storage.py
       - pdc/rl/vecenv.py
-      - pdc/models/__init__.py
-      - pdc/models/mlp.py
-      - pdc/models/pulse.py
-      - pdc/sim
-      - pdc/humanoid
-      - pdc/assets/mjcf.py
+      - pdc/scenes/__init__.py
       - pdc/scenes/load.py
-      - pdc/data/motionlib.py
-      - pdc/data/rotations.py
-      - pdc/config.py
-      - pdc/io.py
+      - pdc/sim
+      - pdc/train/__init__.py
+      - pdc/train/imitator.py
+      - pdc/train/oracle.py
+      - pdc/train/policy_io.py
+      - pdc/train/provenance.py
+      - pdc/train/resume.py
+      - pdc/vision/__init__.py
+      - pdc/vision/factory.py
+      - pdc/vision/overlays.py
+      - pdc/vision/render.py
+      - pdc/vision/view.py
+      - pdc/vision/warp_render.py
       - data/processed/kitchens/tabletop
       - data/processed/objects
       - data/processed/pregrasps/pregrasps.npz
@@ -320,55 +404,72 @@ stages:
       --plots metrics/tabletop_${train_tabletop.model.modality}_train.csv
     deps:
       - stages/train_tabletop.py
-      - pdc/train/tabletop.py
-      - pdc/train/oracle.py
-      - pdc/train/resume.py
-      - pdc/train/policy_io.py
-      - pdc/train/provenance.py
-      - pdc/envs/tabletop.py
-      - pdc/envs/tabletop_starts.py
+      - pdc/__init__.py
+      - pdc/assets/__init__.py
+      - pdc/assets/mjcf.py
+      - pdc/config.py
+      - pdc/data/__init__.py
+      - pdc/data/motionlib.py
+      - pdc/data/npz.py
+      - pdc/data/rotations.py
+      - pdc/envs/__init__.py
+      - pdc/envs/arrays.py
       - pdc/envs/decisions.py
+      - pdc/envs/imitation.py
+      - pdc/envs/imitation_terms.py
+      - pdc/envs/latent.py
+      - pdc/envs/observations.py
+      - pdc/envs/residual_basis.py
+      - pdc/envs/schedule.py
+      - pdc/envs/tabletop.py
       - pdc/envs/tabletop_config.py
-      - pdc/envs/tabletop_scene.py
-      - pdc/envs/tabletop_terms.py
       - pdc/envs/tabletop_episodes.py
+      - pdc/envs/tabletop_scene.py
+      - pdc/envs/tabletop_starts.py
+      - pdc/envs/tabletop_terms.py
       - pdc/envs/tabletop_view.py
       - pdc/envs/tabletop_visual.py
-      - pdc/envs/schedule.py
-      - pdc/envs/latent.py
-      - pdc/envs/residual_basis.py
-      - pdc/envs/observations.py
       - pdc/envs/terms.py
-      - pdc/envs/arrays.py
-      - pdc/eval/tabletop.py
+      - pdc/eval/__init__.py
       - pdc/eval/headline.py
-      - pdc/vision
+      - pdc/eval/imitation.py
+      - pdc/eval/tabletop.py
+      - pdc/humanoid/__init__.py
+      - pdc/humanoid/builder.py
+      - pdc/humanoid/skeleton.py
+      - pdc/humanoid/smplx_model.py
+      - pdc/io.py
+      - pdc/models
       - pdc/rl/__init__.py
       - pdc/rl/actor_critic.py
       - pdc/rl/checkpoint.py
       - pdc/rl/config.py
+      - pdc/rl/distributed.py
+      - pdc/rl/health.py
       - pdc/rl/history.py
       - pdc/rl/normalizer.py
       - pdc/rl/ppo.py
+      - pdc/rl/progress.py
       - pdc/rl/recurrent.py
       - pdc/rl/runner.py
-      - pdc/rl/health.py
-      - pdc/rl/distributed.py
-      - pdc/rl/progress.py
       - pdc/rl/storage.py
       - pdc/rl/vecenv.py
-      - pdc/models/__init__.py
-      - pdc/models/mlp.py
-      - pdc/models/visual.py
-      - pdc/models/pulse.py
-      - pdc/sim
-      - pdc/humanoid
-      - pdc/assets/mjcf.py
+      - pdc/scenes/__init__.py
       - pdc/scenes/load.py
-      - pdc/data/motionlib.py
-      - pdc/data/rotations.py
-      - pdc/config.py
-      - pdc/io.py
+      - pdc/sim
+      - pdc/train/__init__.py
+      - pdc/train/imitator.py
+      - pdc/train/oracle.py
+      - pdc/train/policy_io.py
+      - pdc/train/provenance.py
+      - pdc/train/resume.py
+      - pdc/train/tabletop.py
+      - pdc/vision/__init__.py
+      - pdc/vision/factory.py
+      - pdc/vision/overlays.py
+      - pdc/vision/render.py
+      - pdc/vision/view.py
+      - pdc/vision/warp_render.py
       - data/processed/kitchens/tabletop
       - data/processed/objects
       - data/processed/pregrasps/pregrasps.npz
@@ -404,50 +505,80 @@ stages:
       --details metrics/kitchen_details.json --plots metrics/kitchen_train.csv
     deps:
       - stages/train_kitchen.py
-      - pdc/train/kitchen.py
-      - pdc/train/tabletop.py
-      - pdc/train/oracle.py
-      - pdc/train/resume.py
-      - pdc/train/policy_io.py
-      - pdc/train/provenance.py
+      - pdc/__init__.py
+      - pdc/assets/__init__.py
+      - pdc/assets/mjcf.py
+      - pdc/config.py
+      - pdc/data/__init__.py
+      - pdc/data/motionlib.py
+      - pdc/data/npz.py
+      - pdc/data/rotations.py
+      - pdc/envs/__init__.py
+      - pdc/envs/arrays.py
+      - pdc/envs/decisions.py
+      - pdc/envs/imitation.py
+      - pdc/envs/imitation_terms.py
       - pdc/envs/kitchen.py
+      - pdc/envs/kitchen_episodes.py
       - pdc/envs/kitchen_scene.py
       - pdc/envs/kitchen_terms.py
-      - pdc/envs/kitchen_episodes.py
       - pdc/envs/kitchen_view.py
+      - pdc/envs/latent.py
       - pdc/envs/multi_scene.py
+      - pdc/envs/observations.py
+      - pdc/envs/residual_basis.py
+      - pdc/envs/schedule.py
       - pdc/envs/tabletop.py
-      - pdc/envs/tabletop_starts.py
-      - pdc/envs/decisions.py
       - pdc/envs/tabletop_config.py
-      - pdc/envs/tabletop_scene.py
-      - pdc/envs/tabletop_terms.py
       - pdc/envs/tabletop_episodes.py
+      - pdc/envs/tabletop_scene.py
+      - pdc/envs/tabletop_starts.py
+      - pdc/envs/tabletop_terms.py
       - pdc/envs/tabletop_view.py
       - pdc/envs/tabletop_visual.py
-      - pdc/envs/schedule.py
-      - pdc/envs/latent.py
-      - pdc/envs/residual_basis.py
-      - pdc/envs/observations.py
       - pdc/envs/terms.py
-      - pdc/envs/arrays.py
-      - pdc/eval/tabletop.py
-      - pdc/eval/kitchen.py
+      - pdc/eval/__init__.py
       - pdc/eval/headline.py
-      - pdc/vision
-      - pdc/rl
-      - pdc/models/__init__.py
-      - pdc/models/mlp.py
-      - pdc/models/visual.py
-      - pdc/models/pulse.py
-      - pdc/sim
-      - pdc/humanoid
-      - pdc/assets/mjcf.py
-      - pdc/scenes/load.py
-      - pdc/data/motionlib.py
-      - pdc/data/rotations.py
-      - pdc/config.py
+      - pdc/eval/imitation.py
+      - pdc/eval/kitchen.py
+      - pdc/eval/tabletop.py
+      - pdc/humanoid/__init__.py
+      - pdc/humanoid/builder.py
+      - pdc/humanoid/skeleton.py
+      - pdc/humanoid/smplx_model.py
       - pdc/io.py
+      - pdc/models
+      - pdc/rl/__init__.py
+      - pdc/rl/actor_critic.py
+      - pdc/rl/checkpoint.py
+      - pdc/rl/config.py
+      - pdc/rl/distributed.py
+      - pdc/rl/health.py
+      - pdc/rl/history.py
+      - pdc/rl/normalizer.py
+      - pdc/rl/ppo.py
+      - pdc/rl/progress.py
+      - pdc/rl/recurrent.py
+      - pdc/rl/runner.py
+      - pdc/rl/storage.py
+      - pdc/rl/vecenv.py
+      - pdc/scenes/__init__.py
+      - pdc/scenes/load.py
+      - pdc/sim
+      - pdc/train/__init__.py
+      - pdc/train/imitator.py
+      - pdc/train/kitchen.py
+      - pdc/train/oracle.py
+      - pdc/train/policy_io.py
+      - pdc/train/provenance.py
+      - pdc/train/resume.py
+      - pdc/train/tabletop.py
+      - pdc/vision/__init__.py
+      - pdc/vision/factory.py
+      - pdc/vision/overlays.py
+      - pdc/vision/render.py
+      - pdc/vision/view.py
+      - pdc/vision/warp_render.py
       - data/processed/kitchens
       - data/processed/objects
       - data/processed/pregrasps/pregrasps.npz
@@ -489,21 +620,47 @@ stages:
       --kitchens data/processed/kitchens
     deps:
       - stages/evaluate.py
-      - pdc/eval
-      - pdc/train
-      - pdc/envs
-      - pdc/vision
-      - pdc/rl
-      - pdc/models
-      - pdc/sim
-      - pdc/humanoid
+      - pdc/__init__.py
+      - pdc/assets/__init__.py
       - pdc/assets/mjcf.py
-      - pdc/scenes/load.py
-      - pdc/data/motionlib.py
-      - pdc/data/rotations.py
-      - pdc/data/npz.py
       - pdc/config.py
+      - pdc/data/__init__.py
+      - pdc/data/motionlib.py
+      - pdc/data/npz.py
+      - pdc/data/rotations.py
+      - pdc/envs
+      - pdc/eval
+      - pdc/humanoid/__init__.py
+      - pdc/humanoid/builder.py
+      - pdc/humanoid/skeleton.py
+      - pdc/humanoid/smplx_model.py
       - pdc/io.py
+      - pdc/models
+      - pdc/rl/__init__.py
+      - pdc/rl/actor_critic.py
+      - pdc/rl/checkpoint.py
+      - pdc/rl/config.py
+      - pdc/rl/dagger.py
+      - pdc/rl/distributed.py
+      - pdc/rl/health.py
+      - pdc/rl/history.py
+      - pdc/rl/normalizer.py
+      - pdc/rl/ppo.py
+      - pdc/rl/progress.py
+      - pdc/rl/recurrent.py
+      - pdc/rl/runner.py
+      - pdc/rl/storage.py
+      - pdc/rl/vecenv.py
+      - pdc/scenes/__init__.py
+      - pdc/scenes/load.py
+      - pdc/sim
+      - pdc/train
+      - pdc/vision/__init__.py
+      - pdc/vision/factory.py
+      - pdc/vision/overlays.py
+      - pdc/vision/render.py
+      - pdc/vision/view.py
+      - pdc/vision/warp_render.py
       - data/processed/kitchens
       - data/processed/objects
       - data/processed/pregrasps/pregrasps.npz
