@@ -19,7 +19,7 @@ retarget:
   max_joint_speed: 100.0
   max_root_speed: 12.0
   min_upright: 0.5
-  smplx_model: ""
+  smplx_model: ''
 
 # Input data sets. The default is the generated mini dataset; for the real ones download AMASS
 # and GRAB (README, "Real data") and set: amass: data/raw/amass, grab: data/raw/grab
@@ -45,8 +45,12 @@ train_imitator:
     device_resident: false  # true: task math in torch on the simulator's device (a GPU with
                             # sim_backend warp; docs/gpu_backend.md, "Device-resident tasks")
   model:
-    actor_hidden: [256, 256]
-    critic_hidden: [256, 256]
+    actor_hidden:
+    - 256
+    - 256
+    critic_hidden:
+    - 256
+    - 256
     activation: silu
   ppo:
     horizon: 32
@@ -75,11 +79,40 @@ extract_pregrasps:
   contact_distance: 0.015   # m: contact by distance where a sequence has no labels
   wrist_source: hand        # hand: GRAB's MANO hand translation; body: humanoid FK
   keep_unlisted: false      # sequences of objects in neither list are skipped
-  train_objects: [torusmedium, flashlight, bowl, lightbulb, alarmclock, hammer, scissors,
-                  cylindermedium, stapler, phone, duck, airplane, knife, cup, wineglass,
-                  fryingpan, cylindersmall, waterbottle, banana, mouse, flute, headphones,
-                  stamp, toothbrush, watch, cubesmall]
-  test_objects: [apple, binoculars, camera, mug, toothpaste, spheremedium]
+  train_objects:
+  - torusmedium
+  - flashlight
+  - bowl
+  - lightbulb
+  - alarmclock
+  - hammer
+  - scissors
+  - cylindermedium
+  - stapler
+  - phone
+  - duck
+  - airplane
+  - knife
+  - cup
+  - wineglass
+  - fryingpan
+  - cylindersmall
+  - waterbottle
+  - banana
+  - mouse
+  - flute
+  - headphones
+  - stamp
+  - toothbrush
+  - watch
+  - cubesmall
+  test_objects:
+  - apple
+  - binoculars
+  - camera
+  - mug
+  - toothpaste
+  - spheremedium
   objects:
     workers: 2
     coacd_threshold: 0.05
@@ -93,7 +126,10 @@ extract_pregrasps:
     min_hull_volume: 1.0e-8
     render_max_faces: 20000
     density: 1000.0
-    friction: [1.0, 0.005, 0.0001]
+    friction:
+    - 1.0
+    - 0.005
+    - 0.0001
     condim: 4
     bps_points: 512
     bps_radius: 0.2
@@ -118,17 +154,23 @@ distill_prior:
     termination_distance: 0.6
   model:
     latent_dim: 48
-    encoder_hidden: [512, 256]
-    decoder_hidden: [512, 256]
-    prior_hidden: [512, 256]
+    encoder_hidden:
+    - 512
+    - 256
+    decoder_hidden:
+    - 512
+    - 256
+    prior_hidden:
+    - 512
+    - 256
     activation: silu
     residual_encoder: true
     encoder_log_sigma_init: 0.0   # -3 with reference_noise (docs/prior.md)
   dagger:
-    iterations: 300           # 154k samples, about 5 minutes on 2 cores (docs/prior.md,
-    horizon: 32               # seventeenth session: 200 left success gaps of 0.125 and 0.031
-    epochs: 4                 # over seeds, issue 18 asks 0.10; 300 without ema: 0.031, 0.031,
-    minibatches: 4            # 0.125; with ema: 0.063, 0, 0.063)
+    iterations: 300           # 154k samples, about 5 minutes on 2 cores (docs/prior.md:
+    horizon: 32               # 200 left success gaps of 0.125 and 0.031 over seeds, against
+    epochs: 4                 # a target of 0.10; 300 without ema: 0.031, 0.031, 0.125;
+    minibatches: 4            # with ema: 0.063, 0, 0.063)
     ema: 0.95                 # the exported student: the weights' moving average, per iteration
     update_threads: 2         # torch threads for the update alone (benchmarks/bench_distill.py)
     lr: 0.0005
@@ -150,11 +192,13 @@ distill_prior:
     start_head_height: 1.3
     random_sigma: 0.3
   authority:                # closed loop: wrist spread and upright share (docs/prior.md)
-    sigmas: [0.36, 1.0]     # z_task scales: the task policy's sigma, a unit
+    sigmas:                 # z_task scales: the task policy's sigma, a unit
+    - 0.36
+    - 1.0
     rollouts: 16            # copies per standing start
     starts: 4               # spread over the tabletop's standing frames (start_frames)
     start_frames: standing  # standing: the tabletop's starts | clips: clips' first frames (the
-                            # measure until the twenty-fourth session, docs/prior.md)
+                            # earlier measure, docs/prior.md)
     num_threads: 2          # simulation threads (the figures do not depend on it)
     explore_steps: 30       # 1 s of latent noise, then the prior's mean to 5 s
     total_steps: 150
@@ -164,8 +208,13 @@ distill_prior:
     min_head_height: 1.3
 
 synth_kitchens:
-  layouts: [kitchen_single_wall, kitchen_galley, kitchen_l_shaped, kitchen_u_shaped,
-            kitchen_peninsula, kitchen_island]
+  layouts:
+  - kitchen_single_wall
+  - kitchen_galley
+  - kitchen_l_shaped
+  - kitchen_u_shaped
+  - kitchen_peninsula
+  - kitchen_island
   scenes_per_layout: 1      # paper: 80 (6 x 80 = 480 scenes)
   test_fraction: 0.17       # mini: 1 of 6 scenes held out
   seed: 0
@@ -187,10 +236,17 @@ synth_kitchens:
   density: 500.0
   export_usd: true
   tabletop:
-    table_size: [0.8, 1.2, 0.75]
-    table_pos: [0.7, 0.0]
+    table_size:
+    - 0.8
+    - 1.2
+    - 0.75
+    table_pos:
+    - 0.7
+    - 0.0
     placement_margin: 0.1
-    spawn_distance: [0.25, 0.45]
+    spawn_distance:
+    - 0.25
+    - 0.45
     spawn_half_width: 0.3
 
 # Tabletop state oracle (Omnigrasp-style baseline, docs/tabletop.md): privileged object state,
@@ -198,8 +254,8 @@ synth_kitchens:
 train_oracle:
   seed: 0
   num_envs: 64             # 64 envs x 40 iterations: 0.517-0.553 of the untrained distance at
-                           # seeds 0-2 through the mini prior, both hands (eighteenth session;
-                           # 16 x 80 or x 120: 0.64-0.90 through an older one; docs/prior.md)
+                           # seeds 0-2 through the mini prior, both hands (16 x 80 or
+                           # x 120: 0.64-0.90 through an older prior; docs/prior.md)
   num_threads: 0
   nproc: 1                 # processes, torchrun data-parallel (docs/distributed.md)
   sim_backend: cpu          # cpu | warp (MuJoCo Warp, the [warp] extra: docs/gpu_backend.md)
@@ -222,15 +278,19 @@ train_oracle:
                               # docs/tabletop.md)
     rewards:
       approach: {weight: 5.0, params: {radius: 0.2}}
-      pregrasp: {weight: 1.0, params: {radius: 0.5, w_pos: 0.5, w_rot: 0.3, k_pos: 20.0,
-                                       k_rot: 100.0}}  # pays from 0.5 m, 0.82 at 0.1 m (k 100:
-                                                       # nothing beyond 0.2, 0.37 at 0.1)
+      pregrasp:  # pays from 0.5 m, 0.82 at 0.1 m (k 100: nothing beyond 0.2, 0.37 at 0.1)
+        weight: 1.0
+        params: {radius: 0.5, w_pos: 0.5, w_rot: 0.3, k_pos: 20.0, k_rot: 100.0}
       object: {weight: 1.0, params: {k: 5.0}}
       release: {weight: 1.0, params: {}}
       look_at: {weight: 0.1, params: {}}
   model:
-    actor_hidden: [256, 256]
-    critic_hidden: [256, 256]
+    actor_hidden:
+    - 256
+    - 256
+    critic_hidden:
+    - 256
+    - 256
     activation: silu
   ppo:
     grad_clip: separate       # the critic's norm (its loss grows with the returns) and the
@@ -239,7 +299,7 @@ train_oracle:
     gamma: 0.99
     lam: 0.95
     clip: 0.2
-    lr: 0.00015             # constant (adapted per minibatch it sank to 1.5e-6: issue 17);
+    lr: 0.00015             # constant (adapted per minibatch it sank to 1.5e-6);
                             # KL ~0.02, clip fraction ~0.2 in the basis
     desired_kl: 0.0
     epochs: 4
@@ -279,20 +339,31 @@ train_tabletop:
     spawn_y: hand             # as the oracle's (docs/tabletop.md)
     rewards:
       approach: {weight: 5.0, params: {radius: 0.2}}
-      pregrasp: {weight: 1.0, params: {radius: 0.5, w_pos: 0.5, w_rot: 0.3, k_pos: 20.0,
-                                       k_rot: 100.0}}  # as the oracle's
+      pregrasp:  # as the oracle's
+        weight: 1.0
+        params: {radius: 0.5, w_pos: 0.5, w_rot: 0.3, k_pos: 20.0, k_rot: 100.0}
       object: {weight: 1.0, params: {k: 5.0}}
       release: {weight: 1.0, params: {}}
       look_at: {weight: 0.1, params: {}}   # ablation: weight 0
   model:
     modality: stereo          # rgb (128 px) | rgbd (100 px) | stereo (2 x 80 px)
     image_size: 80            # ablation: resolution
-    cnn_channels: [32, 32, 32]
-    cnn_kernels: [5, 3, 3]
+    cnn_channels:
+    - 32
+    - 32
+    - 32
+    cnn_kernels:
+    - 5
+    - 3
+    - 3
     cnn_features: 128
     gru_hidden: 128
-    mlp_hidden: [256, 256]    # paper: [2048, 2048, 1024, 1024, 512, 512]
-    critic_hidden: [256, 256]
+    mlp_hidden:               # paper: [2048, 2048, 1024, 1024, 512, 512]
+    - 256
+    - 256
+    critic_hidden:
+    - 256
+    - 256
     activation: silu
     recurrent: true
   ppo:
@@ -302,7 +373,7 @@ train_tabletop:
     gamma: 0.99
     lam: 0.95
     clip: 0.2
-    lr: 0.0001              # at 3e-4 the clip fraction was 0.4-0.7 (issue 17)
+    lr: 0.0001              # at 3e-4 the clip fraction was 0.4-0.7
     desired_kl: 0.0
     epochs: 4
     minibatches: 4
@@ -345,8 +416,9 @@ train_kitchen:
     drawer_fraction: 0.5
     rewards:
       approach: {weight: 5.0, params: {radius: 0.2}}
-      pregrasp: {weight: 1.0, params: {radius: 0.2, w_pos: 0.5, w_rot: 0.3, k_pos: 100.0,
-                                       k_rot: 100.0}}
+      pregrasp:
+        weight: 1.0
+        params: {radius: 0.2, w_pos: 0.5, w_rot: 0.3, k_pos: 100.0, k_rot: 100.0}
       object: {weight: 1.0, params: {k: 5.0}}
       drawer: {weight: 1.0, params: {}}
       release: {weight: 1.0, params: {}}
@@ -357,7 +429,7 @@ train_kitchen:
     gamma: 0.99
     lam: 0.95
     clip: 0.2
-    lr: 0.0001              # at 3e-4 the clip fraction was 0.4-0.7 (issue 17)
+    lr: 0.0001              # at 3e-4 the clip fraction was 0.4-0.7
     desired_kl: 0.0
     epochs: 4
     minibatches: 4
@@ -372,8 +444,14 @@ train_kitchen:
 # the paper's tables in reports/report.md, videos and MCAP logs. Mini: about 2 minutes.
 evaluate:
   seed: 1
-  tasks: [imitation, prior, tabletop, kitchen]   # registry names (pdc/eval/tasks.py)
-  splits: [train, test]       # object splits (kitchens: scenes too)
+  tasks:                                         # registry names (pdc/eval/tasks.py)
+  - imitation
+  - prior
+  - tabletop
+  - kitchen
+  splits:                     # object splits (kitchens: scenes too)
+  - train
+  - test
   num_threads: 0
   torch_threads: 1
   episodes: 16                # per split, state policies (paper scale: 1000s)

@@ -1,12 +1,22 @@
 """Prepare DVC before ``dvc repro`` (``make run`` calls this): initialise it where a checkout has
 no ``.dvc/``, keep it offline (no analytics, no update checks), and check that the input data set
-that ``params.yaml`` selects is present, with one clear message where it is not."""
+that ``params.yaml`` selects is present, with one clear message where it is not.
+
+    python -m pdc.tools.dvc_setup                   # the above
+    python -m pdc.tools.dvc_setup --params-layout   # rewrite params.yaml as DVC writes it back
+
+``dvc exp run -S a.b=1`` rewrites the whole params file through ruamel.yaml (a flow list such
+as ``[256, 256]`` comes back one item a line, a flow map wider than 80 columns is wrapped):
+``params.yaml`` is kept in that layout, so an experiment's diff of it is the changed line alone
+(``written_back``; tests/test_params.py checks it)."""
 
 from __future__ import annotations
 
 import configparser
+import shutil
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 from pdc.config import load_params
@@ -45,7 +55,32 @@ def missing_inputs(params: dict) -> list[str]:
     return out
 
 
-def main() -> int:
+def written_back(path: Path, override: str | None = None) -> str:
+    """The text of params file ``path`` as ``dvc exp run -S`` writes it back: after
+    ``override`` (``a.b=1``), or after setting its first scalar to its own value (nothing
+    changed) when None."""
+    from dvc.utils.hydra import apply_overrides
+    if override is None:
+        section, values = next(iter(load_params(path).items()))
+        key, value = next((k, v) for k, v in values.items() if not isinstance(v, (dict, list)))
+        override = f"{section}.{key}={value!r}" if isinstance(value, str) else \
+            f"{section}.{key}={str(value).lower() if isinstance(value, bool) else value}"
+    with tempfile.TemporaryDirectory() as tmp:
+        copy = Path(tmp) / Path(path).name
+        shutil.copy(path, copy)
+        apply_overrides(str(copy), [override])
+        return copy.read_text()
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if argv == ["--params-layout"]:
+        path = Path("params.yaml")
+        path.write_text(written_back(path))
+        return 0
+    if argv:
+        print(__doc__, file=sys.stderr)
+        return 2
     root = Path.cwd()
     ensure_dvc(root)
     problems = missing_inputs(load_params(root / "params.yaml"))
