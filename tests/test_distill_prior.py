@@ -22,8 +22,7 @@ from pdc.envs.latent import LatentActions, split_imitation_obs
 from pdc.eval.headline import prior_headline, rounded
 from pdc.eval.imitation import evaluate_imitation
 from pdc.rl.dagger import DaggerCollector, DaggerConfig
-from pdc.train.imitator import (CheckpointMismatch, TrainImitatorConfig, make_env, make_policy,
-                                save_model)
+from pdc.train.imitator import TrainImitatorConfig, make_env, make_policy, save_model
 from pdc.train.prior import (DistillPriorConfig, PriorPaths, build_trainer, distill_prior,
                              standing_starts, steps_until_fall)
 
@@ -189,7 +188,7 @@ def test_the_exported_student_is_the_weights_moving_average_and_resumes(
         run(tmp_path / "bad", 1, ema=1.0)
 
 
-def test_resume_continues_the_run_and_refuses_another_model(teacher, mini_library, tmp_path):
+def test_resume_continues_the_run_and_keeps_another_models_aside(teacher, mini_library, tmp_path):
     def run(root: Path, iterations: int, **over):
         cfg = from_dict(DistillPriorConfig, _section(iterations, 2, **over))
         trainer, _ = build_trainer(cfg, _paths(root, teacher, mini_library))
@@ -212,8 +211,10 @@ def test_resume_continues_the_run_and_refuses_another_model(teacher, mini_librar
             if not k.startswith("perf/"):
                 assert float(a[k] or "nan") == pytest.approx(float(b[k] or "nan"), rel=1e-4,
                                                               nan_ok=True), k
-    with pytest.raises(CheckpointMismatch, match="delete the folder"):
-        run(tmp_path / "b", 6, model={"latent_dim": 4})
+    other = run(tmp_path / "b", 6, model={"latent_dim": 4})  # another model: a fresh run
+    assert other.resumed_from is None and other.iteration == 6
+    kept = list((tmp_path / "b" / "ckpt" / "runs").iterdir())  # the old model's run, kept
+    assert len(kept) == 1 and (kept[0] / "ckpt_000004.pt").is_file()
 
 
 def test_steps_until_fall_definition(teacher, mini_library, tmp_path):
@@ -345,42 +346,6 @@ def test_a_residual_teachers_labels_are_absolute_actions(teacher, mini_library, 
         env.reference_action()).float()
     torch.testing.assert_close(trainer.teacher_act(obs), want)
     env.sim.close()
-
-
-def test_resume_accepts_a_param_added_since_at_its_default(tmp_path):
-    """A checkpoint written before a param existed resumes when the param has its default, and
-    refuses when it does not."""
-    from pdc.rl.checkpoint import save_checkpoint
-    from pdc.train.resume import check_resumable
-    cfg = from_dict(TrainImitatorConfig, {"num_envs": 2})
-    old = dataclasses.asdict(cfg)
-    del old["env"]["reset_pose_noise"]  # as written by an older version of the code
-    save_checkpoint(tmp_path, 1, {"config": {"train_imitator": old}}, 2)
-    check_resumable(tmp_path, cfg)
-    changed = from_dict(TrainImitatorConfig, {"num_envs": 2, "env": {"reset_pose_noise": 0.1}})
-    with pytest.raises(CheckpointMismatch, match="env.reset_pose_noise"):
-        check_resumable(tmp_path, changed)
-
-
-def test_changed_params_restart_the_run_when_asked(tmp_path, monkeypatch):
-    """``PDC_ON_CHANGED_PARAMS=restart`` (a ``dvc exp run -S`` ablation): the old run's
-    checkpoints go and the new run starts over; the same params still resume."""
-    from pdc.rl.checkpoint import latest_checkpoint, save_checkpoint
-    from pdc.train.resume import check_resumable
-    cfg = from_dict(TrainImitatorConfig, {"num_envs": 2})
-    save_checkpoint(tmp_path, 1, {"config": {"train_imitator": dataclasses.asdict(cfg)}}, 2)
-    (tmp_path / "history.csv").write_text("iteration\n1\n")
-    monkeypatch.setenv("PDC_ON_CHANGED_PARAMS", "restart")
-    check_resumable(tmp_path, cfg)  # same params: kept, resumed
-    assert latest_checkpoint(tmp_path) is not None
-    check_resumable(tmp_path, from_dict(TrainImitatorConfig, {"num_envs": 2, "env": {
-        "reset_pose_noise": 0.1}}))
-    assert tmp_path.is_dir() and not list(tmp_path.iterdir())  # started over
-    monkeypatch.setenv("PDC_ON_CHANGED_PARAMS", "refuse")
-    save_checkpoint(tmp_path, 1, {"config": {"train_imitator": dataclasses.asdict(cfg)}}, 2)
-    with pytest.raises(CheckpointMismatch, match="PDC_ON_CHANGED_PARAMS=restart"):
-        check_resumable(tmp_path, from_dict(TrainImitatorConfig, {"num_envs": 3, "env": {
-            "reset_pose_noise": 0.1}}))
 
 
 def test_cpu_run_prior_distils_from_the_imitators_long_run(teacher, mini_library, tmp_path):

@@ -62,7 +62,7 @@ from pdc.train.imitator import (CheckpointMismatch, TrainImitatorConfig, load_im
 from pdc.train.prior_config import (DistillLossConfig, DistillPriorConfig,  # noqa: F401
                                     PriorPaths, ReferenceNoiseConfig)
 from pdc.train.provenance import git_revision
-from pdc.train.resume import changed_inputs, input_fingerprints
+from pdc.train.resume import changed_inputs, check_resumable, input_fingerprints
 
 log = logging.getLogger(__name__)
 
@@ -391,12 +391,13 @@ def build_trainer(cfg: DistillPriorConfig, paths: PriorPaths
                 "teacher_sha256": _sha256(paths.teacher / "policy.pt"),
                 "teacher_termination_distance": teacher_cfg.env.termination_distance,
                 "motions": str(paths.motions), "revision": git_revision(),
-                "input_sha256": input_fingerprints({"motions": paths.motions}),
+                "input_sha256": input_fingerprints({"motions": paths.motions,
+                                                    "teacher": paths.teacher / "policy.pt"}),
                 "pulse": {"config": dataclasses.asdict(cfg.model),
                           "proprio_dim": model.proprio_dim, "goal_dim": model.goal_dim,
                           "act_dim": model.act_dim,
                           "action_scale": teacher_cfg.env.action_scale}}
-    paths.checkpoints.mkdir(parents=True, exist_ok=True)
+    check_resumable(paths.checkpoints, cfg, "distill_prior", resolved["input_sha256"])
     return PriorTrainer(cfg, env, teacher, model, paths.checkpoints, resolved), library
 
 
