@@ -5,7 +5,8 @@ that exists and, for a Markdown target, at a heading it has (anchors made the wa
 them). Every reference by section name, such as ``README, "Real data"`` or ``docs/prior.md,
 "The latent's authority"``, in the code, params and docs names a heading of that file. The two
 README sections that the code and params send readers to are checked for what they name:
-params keys, repository paths and stage names.
+params keys, repository paths and stage names. And the project speaks of itself: no README,
+doc, params comment, docstring or comment tells how it was made (sessions, issue numbers).
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ from conftest import resolve_dvc_template
 
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
-MARKDOWN = [README, *sorted((ROOT / "docs").glob("*.md")),
+MARKDOWN = [README, *sorted((ROOT / "docs").rglob("*.md")),
             *sorted((ROOT / "data").glob("*/README.md"))]
 # Where references by section name are looked for (tests/ is left out: its strings are examples)
 REFERENCE_SOURCES = [*MARKDOWN, *sorted(ROOT.glob("params*.yaml")), ROOT / "dvc.yaml",
@@ -166,7 +167,8 @@ def test_links_are_found():
     """The link parser sees the links (so the test above cannot pass by finding none)."""
     targets = [t for _, t in links(README)]
     assert "docs/objects.md" in targets
-    assert any(t.startswith("docs/prior.md#") for t in targets)
+    assert any(t.startswith("docs/") and "#" in t for t in targets)
+    assert "docs/experiments/README.md" in targets
     assert any(t.endswith(".png") for t in targets)
 
 
@@ -203,8 +205,7 @@ def test_readme_has_the_data_and_remote_sections():
     titles = headings(README)
     for title in SECTIONS:
         assert title in titles, f"README.md has no section '## {title}'"
-    order = [titles.index(t) for t in ("The pipeline", *SECTIONS, "Objects and pre-grasps")
-             if t in titles]
+    order = [titles.index(t) for t in ("The pipeline", *SECTIONS)]
     assert order == sorted(order)
 
 
@@ -286,3 +287,39 @@ def test_section_names_real_keys_paths_and_stages(title):
         if not _module_exists(module):
             bad.append(f"module {module}")
     assert not bad, f"README '{title}' names what does not exist: {bad}"
+
+
+# -- the project speaks of itself ---------------------------------------------------------------
+# How the project was made is not part of it: a study is a record under docs/experiments/ with
+# its date and commit, a result names its file. Identifiers are not words: ``distributed.session(``
+# and ``"session"`` (a name in code or a docstring that names it) pass.
+_HISTORY = re.compile(r"(?i)(?<![.\w\"'`])session(?![(\w\"`])|\bsessions\b|\bissues? #?\d")
+HISTORY_SOURCES = [README, *sorted((ROOT / "docs").rglob("*.md")), *sorted(ROOT.glob("params*.yaml")),
+                   *sorted(p for p in (ROOT / "pdc").rglob("*")
+                           if p.suffix in {".py", ".json", ".md", ".yaml", ".txt"})]
+
+
+def history_words(path: Path) -> list[str]:
+    """``file:line: text`` of every line of ``path`` that speaks of sessions or issue numbers."""
+    text = path.read_text(encoding="utf-8", errors="replace")
+    return [f"{path.relative_to(ROOT)}:{i}: {line.strip()[:120]}"
+            for i, line in enumerate(text.splitlines(), 1) if _HISTORY.search(line)]
+
+
+def test_history_words_are_found_and_identifiers_are_not():
+    for said in ("the ninth session's run", "Sessions 2-4", "(issue 20, docs/gpu_backend.md)",
+                 "Issue 18's target", "issues 7 and 8", "issue #46"):
+        assert _HISTORY.search(said), said
+    for code in ("with distributed.session(backend='auto'):", 'def session(backend: str):',
+                 '__all__ = ["resolve_backend", "session"]', "run it inside ``session(cfg.",
+                 "an issue with the mesh", "obsession"):
+        assert not _HISTORY.search(code), code
+
+
+def test_the_project_speaks_of_itself():
+    """README.md, docs/, params*.yaml and pdc/ say what the project is and does, not how it was
+    made: no sessions, no issue numbers."""
+    assert len(HISTORY_SOURCES) > 50  # the glob sees the library
+    bad = [hit for path in HISTORY_SOURCES if path.is_file() for hit in history_words(path)]
+    assert not bad, ("sessions or issue numbers (name the study's record in docs/experiments/, "
+                     "or the date and commit, instead):\n" + "\n".join(bad))

@@ -30,6 +30,7 @@ def _copy(tmp_path: Path) -> Path:
 
 def test_a_changed_file_or_an_edited_readme_is_caught(tmp_path):
     root = _copy(tmp_path)
+    assert T.main(["--root", str(root), "--write"]) == 0  # in line with the copied files
     assert T.main(["--root", str(root), "--check"]) == 0
     # a rerun stage: one headline figure changes
     path = next(p for p in sorted((root / "metrics").glob("*.json"))

@@ -1,4 +1,4 @@
-"""The two array kinds a task step computes in (issue 20, docs/gpu_backend.md): NumPy on the
+"""The two array kinds a task step computes in (docs/gpu_backend.md): NumPy on the
 host (the C backend's fast path) or torch tensors on the simulator's device
 (``device_resident``), with the same functions (the array API)."""
 

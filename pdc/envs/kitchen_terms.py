@@ -4,7 +4,7 @@ non-negative; and the marker's transport trajectory. The terms take NumPy arrays
 tensors on any device (the array API, as ``tabletop_terms``).
 
 Every kitchen term is >= 0, and look_at > 0 unless the head faces exactly away from the
-target, so surviving a step always pays more than being terminated (issue 22). The tabletop's
+target, so surviving a step always pays more than being terminated. The tabletop's
 look_at is negative facing away (down to 1 - sqrt 2), which the kitchen's uniformly random spawn
 yaw makes common, and its approach is negative while the hands drift away, as they do when the
 humanoid sways or falls: holding still paid less than nothing in most idle kitchen episodes

@@ -120,7 +120,7 @@ def wrist(ctx: dict, radius: float = 0.5, w_pos: float = 0.5, w_rot: float = 0.5
     ``pregrasp`` averages all 16 joints, so fingers pointing at the target lower its error with
     the wrist still 13 cm off, and its rotation part (k_rot 100 on the mean over 16 joints)
     pays nothing beyond ~0.2 rad: the oracle's long run stopped there with the wrist 0.7-1.4
-    rad off (docs/prior.md, "Issue 18, twentieth session")."""
+    rad off (docs/experiments/wrist-and-grasp-terms.md)."""
     xp = array_namespace(ctx["hand_pos"])
     e_pos = xp.sum(xp.square(ctx["hand_pos"][:, :, 0] - ctx["pre_pos"][:, :, 0]), axis=-1)
     angle = _rotation_error(ctx["pre_quat"][:, :, 0], ctx["hand_quat"][:, :, 0])
@@ -142,8 +142,8 @@ def arrive(ctx: dict, k_pos: float = 100.0):
 def undisturbed(ctx: dict, k_pos: float = 100.0):
     """Before contact start: ``exp(-k_pos |p_obj - p_obj,0|^2)``, the object still where it
     was put (0.37 at 0.1 m at ``k_pos`` 100). A hand that reaches its pre-grasp early and
-    lingers there pushes or tips the object, and the pre-grasp goes with it (docs/prior.md,
-    twenty-first session)."""
+    lingers there pushes or tips the object, and the pre-grasp goes with it
+    (docs/experiments/correlated-exploration.md)."""
     xp = array_namespace(ctx["obj_shift"])
     value = xp.exp(-k_pos * xp.sum(xp.square(ctx["obj_shift"]), axis=-1))
     return _where(ctx["before"], value, 0.0)
@@ -176,7 +176,7 @@ def grasp(ctx: dict, lift_height: float = 0.05, w_hold: float = 0.5, w_lift: flo
     height above its start (m). ``object`` pays holding by the distance to the marker
     (``exp(-5 d)``, about 0.2 at the start of the carry); this pays the hold and the lift
     themselves (the oracle's long run touched its object in 56 % of its episodes and lifted it
-    in none: docs/prior.md, "Issue 18, twentieth session")."""
+    in none: docs/experiments/wrist-and-grasp-terms.md)."""
     xp = array_namespace(ctx["obj_pos"])
     held = _as_float(correct_touch(ctx["touch"], ctx["hand_used"]), ctx["obj_pos"])
     lift = xp.clip(ctx["obj_rise"] / lift_height, 0.0, 1.0)
@@ -188,7 +188,7 @@ def release(ctx: dict):
     up (``picked``). Paid for any touch, it was a loophole: touch the object once with the
     commanded hands, anyhow, and the episode ran on to collect 1 per step for letting go (on
     the smallest tabletop task it became the largest term, 0.18 per step, with nothing lifted;
-    docs/prior.md, "Issue 18, eleventh session")."""
+    docs/experiments/smallest-task-and-spawn.md)."""
     xp = array_namespace(ctx["touch"])
     touching = _as_float(xp.any(ctx["touch"], axis=1), ctx["obj_pos"])
     return _where(ctx["after"] & ctx["picked"], 1.0 - touching, 0.0)

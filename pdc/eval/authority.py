@@ -20,8 +20,8 @@ exploration: what a task policy's command (its mean, smooth in time) can do, whe
 average out in the PD loop. The starts (``start_frames``): ``standing``, the tabletop's (the
 library frames ``MotionLibrary.standing_frames`` passes at the tabletop's standing speed,
 ``starts`` of them evenly spaced over that set, in their reference state); ``clips``, the first
-frames of clips whose head is above ``min_head_height`` (the measure before the twenty-fourth
-session, docs/prior.md).
+frames of clips whose head is above ``min_head_height`` (the earlier measure,
+docs/experiments/authority-from-tabletop-starts.md).
 
     python -m pdc.eval.authority --prior models/pulse_x [--motions F --envs 16 --seed 0]
         [--rollouts 8 --starts 2 --sigmas 0.36 1 --basis 16 --held --start-frames standing]

@@ -43,15 +43,16 @@ when its own curve is not wanted now; run again without it to write them).
 
 ``--tag NAME`` runs an experiment beside the long run, never over it: every folder and file above
 becomes ``<name>_cpu_<NAME>`` (a lever tried with its own ``--overrides`` file, for example
-100 oracle iterations in 16 basis directions: docs/prior.md, fourteenth session). With
+100 oracle iterations in 16 basis directions: docs/experiments/basis-16-directions.md). With
 ``--from CKPT`` (only with ``--tag``) the experiment starts from a checkpoint of the same
 stage, weights, optimizer and iteration count, under its own params: a lever tried from the end
 of a long run (its iterations are the total, CKPT's included; the grasp term from the oracle's
-1,200th iteration: docs/prior.md, twentieth session). Its folder is seeded once, when it has
-no checkpoint; run again, the experiment resumes as any other. At another ``num_envs`` than
-CKPT's the envs' own state (bodies, episodes, exploration noise) is dropped and the experiment
-starts fresh episodes with CKPT's weights, optimizer and iteration count (twice the batch from
-the oracle's iteration 1,200: docs/prior.md, twenty-fourth session).
+1,200th iteration: docs/experiments/wrist-and-grasp-terms.md). Its folder is seeded once,
+when it has no checkpoint; run again, the experiment resumes as any other. At another
+``num_envs`` than CKPT's the envs' own state (bodies, episodes, exploration noise) is dropped
+and the experiment starts fresh episodes with CKPT's weights, optimizer and iteration count
+(twice the batch from the oracle's iteration 1,200:
+docs/experiments/authority-from-tabletop-starts.md).
 """
 
 from __future__ import annotations
@@ -189,7 +190,7 @@ def _visual_curve(root: Path, checkpoints: Path) -> list[dict]:
 
 def _half_the_untrained(untrained: dict) -> dict[str, tuple[str, float]]:
     """The visual run's goal: the median pre-grasp distance at contact start at most half the
-    untrained policy's (issue 19)."""
+    untrained policy's."""
     return {"pregrasp_distance_median_m": ("<=", round(
         0.5 * untrained["pregrasp_distance_median_m"], 4))}
 

@@ -1,6 +1,5 @@
 """The KL probe on a state oracle's checkpoint: how far one update moves the policy at each
-learning rate (``pdc.rl.kl_probe``; docs/rl.md, docs/prior.md "Issue 18, twenty-second
-session").
+learning rate (``pdc.rl.kl_probe``; docs/rl.md, docs/experiments/lr-floor.md).
 
     python -m pdc.tools.kl_probe checkpoints/tabletop_state_cpu [--lrs 0,1e-6,1e-5,1e-4]
 

@@ -1,5 +1,5 @@
 """A trained state oracle evaluated over several seeds: how far one median moves from one set of
-episodes to the next (docs/prior.md, "Issue 18, twenty-fifth session").
+episodes to the next (docs/experiments/evaluation-seed-spread.md).
 
     python -m pdc.tools.oracle_eval models/tabletop_state_cpu [--seeds 1 2 3] [--envs 64]
         [--rounds 2] [--split train] [--sleep] [--threads 2]

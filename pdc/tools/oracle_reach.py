@@ -1,6 +1,6 @@
 """Where the state oracle's hands stop: the used wrists' offset from their pre-grasp at contact
-start, in the heading frame, for a trained checkpoint and the untrained policy (docs/prior.md,
-"Issue 18, ninth session").
+start, in the heading frame, for a trained checkpoint and the untrained policy
+(docs/experiments/oracle-64-envs.md).
 
     python -m pdc.tools.oracle_reach checkpoints/tabletop_state_cpu/ckpt_001500.pt \\
         [--prior models/pulse_x_cpu] [--envs 32] [--seed 7] [--contact]
@@ -12,9 +12,9 @@ sideways (median absolute) and up (mean, m above it), the share of hands more th
 high, and how far the root moved forward; then the distance taken apart (medians): the
 wrist's own distance to its pre-grasp position (m), its rotation error (rad), and the hand's
 distance were its wrist moved onto the pre-grasp's with the hand's orientation and finger pose
-kept (m: what the wrist's orientation and the fingers leave; docs/prior.md, "Issue 18,
-twentieth session"). ``--contact`` adds whole episodes: how often the used hands held the
-object before contact start and during the carry, and how often it rose.
+kept (m: what the wrist's orientation and the fingers leave;
+docs/experiments/wrist-and-grasp-terms.md). ``--contact`` adds whole episodes: how often the
+used hands held the object before contact start and during the carry, and how often it rose.
 """
 
 from __future__ import annotations

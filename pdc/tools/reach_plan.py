@@ -1,6 +1,6 @@
 """How close the prior lets the commanded hand get: a cross-entropy search over open-loop plans
-of held latents from one tabletop start, no policy (docs/prior.md, "Issue 18, twenty-first
-session").
+of held latents from one tabletop start, no policy
+(docs/experiments/correlated-exploration.md).
 
     python -m pdc.tools.reach_plan [--prior models/pulse_x_cpu] [--basis 16] [--seed 1] \\
         [--segments 6] [--iterations 25] [--population 64] [--elites 8]
