@@ -33,7 +33,7 @@ MEASURES = {
     "pick_rate": "pick-up rate",
 }
 # the metrics files in pipeline order (a file's name starts with one of these)
-ORDER = ("retarget", "extract_pregrasps", "synth_kitchens", "phc_x", "pulse_x",
+ORDER = ("retarget", "extract_pregrasps", "synth_kitchens", "plan_demos", "phc_x", "pulse_x",
          "tabletop_state", "tabletop_", "kitchen_", "eval_imitation", "eval_prior",
          "eval_tabletop_state", "eval_tabletop_", "eval_kitchen_")
 
