@@ -4,7 +4,8 @@
                                     --metrics F --details F --plots F --params params.yaml]
 
 Resumable: run it again after an interruption and it continues from the newest checkpoint in
---checkpoints (delete that folder to start over; it must, when the model or the teacher changed).
+--checkpoints (delete that folder to start over); under other params or another teacher it
+starts fresh, the old run kept in --checkpoints/runs/ (docs/artifacts.md).
 
 With ``nproc: N`` > 1 in its params section the stage starts itself again under
 ``torchrun --standalone --nproc-per-node=N`` (docs/distributed.md); under a torchrun started by

@@ -6,7 +6,8 @@ visual tabletop policy ``models/tabletop_<warm_start>/`` (docs/kitchen.md).
                                     --metrics F --details F --plots F --params params.yaml]
 
 Resumable: run it again after an interruption and it continues from the newest checkpoint in
---checkpoints (delete that folder to start over; a new warm start needs an empty folder).
+--checkpoints (delete that folder to start over; another warm start, like other params, starts
+fresh with the old run kept in --checkpoints/runs/).
 With ``nproc: N`` > 1 in its params section the stage starts itself again under torchrun
 (docs/distributed.md).
 """

@@ -125,3 +125,53 @@ def test_push_then_pull_into_a_fresh_clone_reruns_nothing(tmp_path):
     assert _files(second) == pulled, "dvc repro touched an output"
     assert not _run(["git", "status", "--porcelain"], second, env).strip(), \
         "dvc repro changed a tracked file (dvc.lock or a metric)"
+
+
+TINY_IMITATOR = ["train_imitator.num_envs=4", "train_imitator.num_threads=1",
+                 "train_imitator.torch_threads=1", "train_imitator.runner.iterations=2",
+                 "train_imitator.runner.save_every=1", "train_imitator.runner.keep_checkpoints=2",
+                 "train_imitator.ppo.horizon=8", "train_imitator.model.actor_hidden=[32]",
+                 "train_imitator.model.critic_hidden=[32]", "mini_data.duration_scale=0.5"]
+
+
+@pytest.mark.skipif(_requirements() is not None, reason=str(_requirements()))
+def test_an_experiment_with_a_changed_param_runs_and_keeps_the_baseline_run(tmp_path):
+    """``dvc exp run -S train_imitator.ppo.action_sigma=0.7`` on a committed baseline (a tiny
+    imitator): it runs to its end with no environment variable, params.yaml differs from the
+    baseline's by that one line, the baseline's checkpoints wait in checkpoints/phc_x/runs/,
+    and the baseline's params back find them: the stage continues that run (nothing left to
+    train) and writes the baseline's headline again. About a minute on 2 free cores."""
+    from dvc.utils.hydra import apply_overrides
+
+    from pdc.rl.checkpoint import list_checkpoints
+    from pdc.tools.dvc_setup import ensure_dvc
+
+    clone = tmp_path / "clone"
+    env = _env(tmp_path, clone)
+    env.pop("PDC_ON_CHANGED_PARAMS", None)
+    _run(["git", "clone", "-q", str(ROOT), str(clone)], tmp_path, env)
+    ensure_dvc(clone)
+    apply_overrides(str(clone / "params.yaml"), TINY_IMITATOR)  # as dvc exp run -S writes
+    _dvc("repro", "train_imitator", cwd=clone, env=env)
+    _git("add", "-A", cwd=clone, env=env)
+    _git("commit", "-q", "-m", "a tiny imitator", cwd=clone, env=env)
+    baseline = (clone / "metrics/phc_x.json").read_text()
+    folder = clone / "checkpoints/phc_x"
+    assert [it for it, _ in list_checkpoints(folder)] == [1, 2]
+
+    out = _dvc("exp", "run", "train_imitator", "-S", "train_imitator.ppo.action_sigma=0.7",
+               cwd=clone, env=env)
+    assert "Running stage 'train_imitator'" in out, out
+    diff = _run(["git", "diff", "-U0", "params.yaml"], clone, env).splitlines()
+    changed = [line for line in diff if line[:1] in "+-" and line[:3] not in ("+++", "---")]
+    assert len(changed) == 2 and "action_sigma: 0.7" in changed[1], diff
+    assert [it for it, _ in list_checkpoints(folder)] == [1, 2]  # the experiment's own run
+    kept = list((folder / "runs").iterdir())
+    assert len(kept) == 1 and [it for it, _ in list_checkpoints(kept[0])] == [1, 2]
+    assert "0.7" in _dvc("exp", "show", "--no-pager", "--csv", cwd=clone, env=env)
+
+    _git("checkout", "params.yaml", cwd=clone, env=env)  # the baseline's params back
+    out = _dvc("repro", "train_imitator", cwd=clone, env=env)
+    assert f"resumed from {Path('checkpoints/phc_x/ckpt_000002.pt')}" in out, out
+    assert (clone / "metrics/phc_x.json").read_text() == baseline
+    assert [p.name for p in (folder / "runs").iterdir()] != [kept[0].name]  # the 0.7 run kept
