@@ -1,0 +1,2 @@
+"""Tasks: the imitation, tabletop and kitchen envs, their observations, rewards and
+terminations as named terms."""

@@ -1,0 +1,1 @@
+"""Evaluation: metrics, headline rows, reports, videos and MCAP logs (docs/evaluation.md)."""

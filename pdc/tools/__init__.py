@@ -1,0 +1,1 @@
+"""Command-line tools beside the pipeline: ``python -m pdc.tools.<name> --help``."""

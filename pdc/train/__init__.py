@@ -1,0 +1,1 @@
+"""The training stages' library side: one module per stage, resuming and provenance."""
