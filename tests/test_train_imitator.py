@@ -12,8 +12,8 @@ import yaml
 from conftest import kill_after_checkpoint, start_stage
 from pdc.config import from_dict
 from pdc.tools.imitator_curve import evaluate_checkpoints, plot
-from pdc.train.imitator import (CheckpointMismatch, ImitatorPaths, TrainImitatorConfig,
-                                load_imitator, train_imitator)
+from pdc.train.imitator import (ImitatorPaths, TrainImitatorConfig, load_imitator,
+                                train_imitator)
 
 
 
@@ -50,7 +50,7 @@ def _paths(root: Path, motions: Path) -> ImitatorPaths:
                          metrics=root / "metrics.json", plots=root / "train.csv")
 
 
-def test_training_mechanics_resume_curve_and_mismatch(mini_library, tmp_path):
+def test_training_mechanics_resume_curve_and_other_params(mini_library, tmp_path):
     cfg = from_dict(TrainImitatorConfig, _section(iterations=40, save_every=20))
     m = train_imitator(cfg, _paths(tmp_path, mini_library))
     assert m["samples"] == 40 * 16 * 8
@@ -66,22 +66,24 @@ def test_training_mechanics_resume_curve_and_mismatch(mini_library, tmp_path):
     assert [r["samples"] for r in rows] == [40 * 16 * 8, 41 * 16 * 8]
     plot(rows, tmp_path / "curve.png", "test")
     assert (tmp_path / "curve.png").stat().st_size > 1000
-    # another network shape cannot resume from these checkpoints: a clear error
-    other = _section(iterations=42, save_every=20, model={"actor_hidden": [32]})
-    with pytest.raises(CheckpointMismatch, match="delete the folder"):
-        train_imitator(from_dict(TrainImitatorConfig, other), _paths(tmp_path, mini_library))
-    # so can another sigma: it would silently continue the old run otherwise
-    other = _section(iterations=42, save_every=20)
+    # another sigma (or network, or any param but the run's length) starts fresh, the old run
+    # kept in runs/ (dvc exp run -S ...); the old params find it again and continue it
+    other = _section(iterations=1, save_every=20)
     other["ppo"] = {**other["ppo"], "action_sigma": 0.2}
-    with pytest.raises(CheckpointMismatch, match="ppo.action_sigma"):
-        train_imitator(from_dict(TrainImitatorConfig, other), _paths(tmp_path, mini_library))
-    # and so can another motion library (a regenerated mini data set): same params, a changed
+    assert train_imitator(from_dict(TrainImitatorConfig, other),
+                          _paths(tmp_path, mini_library))["samples"] == 1 * 16 * 8
+    kept = list((tmp_path / "ckpt" / "runs").iterdir())
+    assert len(kept) == 1 and (kept[0] / "ckpt_000041.pt").is_file()
+    assert train_imitator(cfg, _paths(tmp_path, mini_library))["samples"] == 41 * 16 * 8
+    assert (tmp_path / "ckpt" / "ckpt_000041.pt").is_file()
+    # and so does another motion library (a regenerated mini data set): same params, a changed
     # file, the checkpoint's input fingerprint differs
     changed = tmp_path / "motions_changed.npz"
     changed.write_bytes(mini_library.read_bytes() + b"\0")
-    same = _section(iterations=42, save_every=20)
-    with pytest.raises(CheckpointMismatch, match="input motions"):
-        train_imitator(from_dict(TrainImitatorConfig, same), _paths(tmp_path, changed))
+    same = _section(iterations=1, save_every=20)
+    assert train_imitator(from_dict(TrainImitatorConfig, same),
+                          _paths(tmp_path, changed))["samples"] == 1 * 16 * 8
+    assert len(list((tmp_path / "ckpt" / "runs").iterdir())) == 2
 
 
 def _run_stage(params: Path, root: Path, motions: Path):
@@ -170,7 +172,7 @@ def test_cpu_run_train_only_trains_and_writes_no_result_until_run_again(mini_lib
 def test_cpu_run_from_a_checkpoint_starts_an_experiment_there_under_its_own_params(
         mini_library, tmp_path):
     """``--from CKPT`` (with ``--tag``): the experiment continues CKPT's weights and iteration
-    count under its own params (a changed sigma, refused by a plain resume); the long run's
+    count under its own params (a changed sigma, a fresh run for a plain resume); the long run's
     folder is untouched; without a tag, or from a file that is not a checkpoint, a clear
     error."""
     from pdc.rl.checkpoint import latest_checkpoint, load_checkpoint

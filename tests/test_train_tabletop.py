@@ -97,7 +97,7 @@ def test_stage_trains_resumes_after_a_kill_and_loads_back(inputs, tmp_path):  # 
     assert "agent_view/episode_start" in events.Tags()["images"]
 
 
-def test_stage_refuses_a_changed_modality_in_the_same_folder(inputs, tmp_path):  # noqa: F811
+def test_stage_starts_a_changed_modality_fresh_beside_the_old_run(inputs, tmp_path):  # noqa: F811
     params = _tiny_params(tmp_path / "params.yaml", 1)
     flags = _flags(inputs, tmp_path, params)
     proc = start_stage("train_tabletop.py", tmp_path, **flags)
@@ -106,7 +106,10 @@ def test_stage_refuses_a_changed_modality_in_the_same_folder(inputs, tmp_path): 
     _tiny_params(params, 2, modality="rgb")
     proc = start_stage("train_tabletop.py", tmp_path, **flags)
     out, _ = proc.communicate(timeout=240)
-    assert proc.returncode == 1 and "model.modality" in out
+    assert proc.returncode == 0 and "model.modality" in out, out  # named in the warning
+    kept = list((tmp_path / "ck" / "runs").iterdir())  # the stereo run, kept aside
+    assert len(kept) == 1 and list(kept[0].glob("ckpt_*.pt"))
+    assert "resumed from" not in out
     assert np.isfinite(json.loads((tmp_path / "m.json").read_text())["d_pre"])
 
 
