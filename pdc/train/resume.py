@@ -121,14 +121,17 @@ def run_key(saved: dict, cfg_type: type, inputs: dict[str, str] | None) -> str:
     return hashlib.sha256(json.dumps(body, sort_keys=True).encode()).hexdigest()
 
 
-def recorded_run(folder: Path, section: str) -> tuple[dict, dict] | None:
+def recorded_run(folder: Path, section: str, record_first: bool = False
+                 ) -> tuple[dict, dict] | None:
     """(params section, input fingerprints) of the run in ``folder``: its newest checkpoint's
-    config, else its ``run.json``; None for a folder with neither."""
-    path = latest_checkpoint(folder)
+    config, else its ``run.json`` (that first with ``record_first``: a kept run's, which
+    names the same params without loading a checkpoint); None for a folder with neither."""
+    record = Path(folder) / RUN_FILE
+    path = None if record_first and record.is_file() else latest_checkpoint(folder)
     if path is not None:
         config = load_checkpoint(path)["config"]
-    elif (Path(folder) / RUN_FILE).is_file():
-        config = json.loads((Path(folder) / RUN_FILE).read_text())
+    elif record.is_file():
+        config = json.loads(record.read_text())
     else:
         return None
     return config.get(section, {}), config.get("input_sha256") or {}
@@ -163,7 +166,7 @@ def _kept_match(folder: Path, section: str, cfg, inputs: dict[str, str] | None) 
         return None
     own = run_key(dataclasses.asdict(cfg), type(cfg), inputs)[:12]
     for sub in sorted(runs.iterdir(), key=lambda p: (p.name != own, p.name)):
-        recorded = recorded_run(sub, section) if sub.is_dir() else None
+        recorded = recorded_run(sub, section, record_first=True) if sub.is_dir() else None
         if recorded is not None and not _changes(recorded, cfg, inputs):
             return sub
     return None
