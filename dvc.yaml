@@ -293,6 +293,99 @@ stages:
           x: samples
           y: dagger/action_mse
 
+  plan_demos:
+    cmd: >-
+      python stages/plan_demos.py --scene data/processed/kitchens/tabletop
+      --objects data/processed/objects --pregrasps data/processed/pregrasps/pregrasps.npz
+      --motions data/processed/motions/motions.npz --prior models/pulse_x
+      --work data/cache/demos --out data/processed/demos --metrics metrics/plan_demos.json
+    deps:
+      - stages/plan_demos.py
+      - pdc/__init__.py
+      - pdc/assets/__init__.py
+      - pdc/assets/mjcf.py
+      - pdc/config.py
+      - pdc/data/__init__.py
+      - pdc/data/motionlib.py
+      - pdc/data/npz.py
+      - pdc/data/rotations.py
+      - pdc/envs/__init__.py
+      - pdc/envs/arrays.py
+      - pdc/envs/decisions.py
+      - pdc/envs/imitation.py
+      - pdc/envs/imitation_terms.py
+      - pdc/envs/latent.py
+      - pdc/envs/observations.py
+      - pdc/envs/residual_basis.py
+      - pdc/envs/schedule.py
+      - pdc/envs/tabletop.py
+      - pdc/envs/tabletop_config.py
+      - pdc/envs/tabletop_episodes.py
+      - pdc/envs/tabletop_scene.py
+      - pdc/envs/tabletop_starts.py
+      - pdc/envs/tabletop_terms.py
+      - pdc/envs/tabletop_view.py
+      - pdc/envs/terms.py
+      - pdc/eval/__init__.py
+      - pdc/eval/headline.py
+      - pdc/eval/imitation.py
+      - pdc/eval/tabletop.py
+      - pdc/humanoid/__init__.py
+      - pdc/humanoid/builder.py
+      - pdc/humanoid/skeleton.py
+      - pdc/humanoid/smplx_model.py
+      - pdc/io.py
+      - pdc/models/__init__.py
+      - pdc/models/mlp.py
+      - pdc/models/pulse.py
+      - pdc/plan
+      - pdc/rl/__init__.py
+      - pdc/rl/actor_critic.py
+      - pdc/rl/checkpoint.py
+      - pdc/rl/config.py
+      - pdc/rl/distributed.py
+      - pdc/rl/health.py
+      - pdc/rl/history.py
+      - pdc/rl/normalizer.py
+      - pdc/rl/ppo.py
+      - pdc/rl/progress.py
+      - pdc/rl/recurrent.py
+      - pdc/rl/runner.py
+      - pdc/rl/storage.py
+      - pdc/rl/vecenv.py
+      - pdc/scenes/__init__.py
+      - pdc/scenes/load.py
+      - pdc/sim
+      - pdc/train/__init__.py
+      - pdc/train/demo_learning.py
+      - pdc/train/imitator.py
+      - pdc/train/oracle.py
+      - pdc/train/policy_io.py
+      - pdc/train/provenance.py
+      - pdc/train/resume.py
+      - pdc/vision/__init__.py
+      - pdc/vision/factory.py
+      - pdc/vision/overlays.py
+      - pdc/vision/render.py
+      - pdc/vision/view.py
+      - pdc/vision/warp_render.py
+      - data/processed/kitchens/tabletop
+      - data/processed/objects
+      - data/processed/pregrasps/pregrasps.npz
+      - data/processed/motions/motions.npz
+      - models/pulse_x
+    params:
+      - plan_demos
+      - train_oracle.env
+    outs:
+      - data/cache/demos:
+          persist: true   # finished demonstrations, per params-and-inputs key; survive reruns
+      - data/processed/demos/demos.npz
+      - data/processed/demos/stats.json:   # counts, rates, costs per object, the config
+          cache: false
+    metrics:
+      - metrics/plan_demos.json:           # the headline (pdc.eval.headline)
+          cache: false
   train_oracle:
     cmd: >-
       python stages/train_oracle.py --scene data/processed/kitchens/tabletop
@@ -300,7 +393,7 @@ stages:
       --motions data/processed/motions/motions.npz --prior models/pulse_x
       --checkpoints checkpoints/tabletop_state --out models/tabletop_state
       --metrics metrics/tabletop_state.json --details metrics/tabletop_state_details.json
-      --plots metrics/tabletop_state_train.csv
+      --plots metrics/tabletop_state_train.csv --demos data/processed/demos/demos.npz
     deps:
       - stages/train_oracle.py
       - pdc/__init__.py
@@ -340,6 +433,7 @@ stages:
       - pdc/models/__init__.py
       - pdc/models/mlp.py
       - pdc/models/pulse.py
+      - pdc/plan
       - pdc/rl/__init__.py
       - pdc/rl/actor_critic.py
       - pdc/rl/checkpoint.py
@@ -358,6 +452,7 @@ stages:
       - pdc/scenes/load.py
       - pdc/sim
       - pdc/train/__init__.py
+      - pdc/train/demo_learning.py
       - pdc/train/imitator.py
       - pdc/train/oracle.py
       - pdc/train/policy_io.py
@@ -374,6 +469,7 @@ stages:
       - data/processed/pregrasps/pregrasps.npz
       - data/processed/motions/motions.npz
       - models/pulse_x
+      - data/processed/demos/demos.npz
     params:
       - train_oracle
     outs:
@@ -440,6 +536,7 @@ stages:
       - pdc/humanoid/smplx_model.py
       - pdc/io.py
       - pdc/models
+      - pdc/plan
       - pdc/rl/__init__.py
       - pdc/rl/actor_critic.py
       - pdc/rl/checkpoint.py
@@ -458,6 +555,7 @@ stages:
       - pdc/scenes/load.py
       - pdc/sim
       - pdc/train/__init__.py
+      - pdc/train/demo_learning.py
       - pdc/train/imitator.py
       - pdc/train/oracle.py
       - pdc/train/policy_io.py
@@ -548,6 +646,7 @@ stages:
       - pdc/humanoid/smplx_model.py
       - pdc/io.py
       - pdc/models
+      - pdc/plan
       - pdc/rl/__init__.py
       - pdc/rl/actor_critic.py
       - pdc/rl/checkpoint.py
@@ -566,6 +665,7 @@ stages:
       - pdc/scenes/load.py
       - pdc/sim
       - pdc/train/__init__.py
+      - pdc/train/demo_learning.py
       - pdc/train/imitator.py
       - pdc/train/kitchen.py
       - pdc/train/oracle.py
@@ -636,6 +736,7 @@ stages:
       - pdc/humanoid/smplx_model.py
       - pdc/io.py
       - pdc/models
+      - pdc/plan
       - pdc/rl/__init__.py
       - pdc/rl/actor_critic.py
       - pdc/rl/checkpoint.py

@@ -249,6 +249,25 @@ synth_kitchens:
     - 0.45
     spawn_half_width: 0.3
 
+# Planned demonstrations (docs/plan.md): receding-horizon sampling through the prior, the
+# simulator as its model, on the training objects of train_oracle.env. Mini scale: 4 episodes,
+# under 2 minutes on 2 cores.
+plan_demos:
+  seed: 0
+  per_object: 1            # demonstrations per training object
+  num_threads: 0
+  substeps: 4
+  planner:
+    samples: 32            # rollouts per replan
+    horizon: 16            # control steps looked ahead
+    replan_every: 4
+    knots: 4
+    sigma: 0.8             # per knot, in the residual basis' units
+    iterations: 1          # 1: predictive sampling; > 1: the cross-entropy method
+    elites: 4
+    action_clip: 3.0
+    fail_penalty: 20.0
+
 # Tabletop state oracle (Omnigrasp-style baseline, docs/tabletop.md): privileged object state,
 # an MLP in the PULSE-X latent space. Mini scale: a few minutes on 2 cores.
 train_oracle:
@@ -311,6 +330,9 @@ train_oracle:
     save_every: 20
     keep_checkpoints: 2
     seed: 0
+  demos:                    # learning from plan_demos' episodes (docs/plan.md); 0 and 0: pure PPO
+    bc_epochs: 0              # behaviour-cloning passes before PPO
+    aug_coef: 0.0             # weight of the demonstrations' NLL in every PPO minibatch
 
 # Visual tabletop policy (docs/visual_policy.md): CNN(-Siamese)-GRU-MLP from the agent's view,
 # recurrent PPO, asymmetric critic. Mini scale: about 9 minutes on 2 cores; paper: params-paper.yaml.

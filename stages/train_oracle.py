@@ -3,7 +3,7 @@ baseline), an MLP policy in the PULSE-X latent space, trained with PPO.
 
     python stages/train_oracle.py [--scene DIR --objects DIR --pregrasps F --motions F
                                    --prior DIR --checkpoints DIR --out DIR --metrics F
-                                   --details F --plots F --params params.yaml]
+                                   --details F --plots F --demos F --params params.yaml]
 
 Resumable: run it again after an interruption and it continues from the newest checkpoint in
 --checkpoints (delete that folder to start over).
@@ -39,6 +39,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--details", help="every figure of the evaluation (default: beside "
                         "--metrics, <name>_details.json)")
     parser.add_argument("--plots", default="metrics/tabletop_state_train.csv")
+    parser.add_argument("--demos", default="data/processed/demos/demos.npz",
+                        help="plan_demos' demonstrations (read where train_oracle.demos uses them)")
     parser.add_argument("--params", default="params.yaml")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(message)s")
@@ -49,7 +51,7 @@ def main(argv: list[str] | None = None) -> int:
                       metrics=Path(args.metrics), plots=Path(args.plots),
                       details=Path(args.details) if args.details else None)
     try:
-        m = train_oracle(cfg, inputs, out)
+        m = train_oracle(cfg, inputs, out, Path(args.demos))
     except (FileNotFoundError, ValueError, CheckpointMismatch) as exc:
         print(f"train_oracle: {exc}", file=sys.stderr)
         return 1

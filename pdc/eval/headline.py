@@ -76,7 +76,7 @@ KITCHEN_ROWS = tuple(f"{s}_{o}" for s in SPLITS for o in SPLITS)  # scenes_objec
 # each stage's row files, as suffixes of its --metrics path ("" is that path itself); dvc.yaml
 # declares exactly these (tests/test_metrics_headline.py)
 ROW_FILES = {
-    "retarget": ("",), "extract_pregrasps": ("",), "synth_kitchens": ("",),
+    "retarget": ("",), "extract_pregrasps": ("",), "synth_kitchens": ("",), "plan_demos": ("",),
     "train_imitator": ("", "untrained"), "distill_prior": ("",),
     "train_oracle": ("", "untrained"), "train_tabletop": ("", "untrained"),
     "train_kitchen": KITCHEN_ROWS,
@@ -295,6 +295,13 @@ def motions_headline(stats: dict) -> dict[str, dict]:
 def pregrasps_headline(stats: dict) -> dict[str, dict]:
     """``extract_pregrasps``: the sequences kept (pre-grasps; the rest in ``stats.json``)."""
     return {"": pick(stats, {"sequences": "kept"})}
+
+
+def demos_headline(summary: dict) -> dict[str, dict]:
+    """``plan_demos``: the demonstrations kept, their lift (pick-up) and success rates and the
+    hands' mean pre-grasp distance at contact start (costs and per object in ``stats.json``)."""
+    return {"": pick(summary, {"demos": "kept", "lift_rate": "pick", "success_rate": "succ",
+                               "pregrasp_distance_m": "d_pre"})}
 
 
 def kitchens_headline(stats: dict) -> dict[str, dict]:

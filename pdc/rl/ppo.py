@@ -177,6 +177,10 @@ class PPO:
                              f"{cfg.noise_correlation}")
         self._clip_groups = clip_groups(model, cfg.grad_clip)
         self._noise: torch.Tensor | None = None  # each env's last exploration noise (AR(1))
+        # an extra loss term, ``aux_loss(model) -> scalar`` added to every minibatch's loss, with
+        # ``end_update() -> dict`` called after each update (its figures join the losses); the
+        # demonstrations' term of ``pdc.train.demo_learning``
+        self.aux_loss = None
 
     # -- the four verbs ------------------------------------------------------------------------
     @torch.no_grad()
@@ -268,6 +272,8 @@ class PPO:
                 v_loss = value_loss(values, mb["values"], mb["returns"],
                                     cfg.clip if cfg.clip_value else None)
                 loss = surr + cfg.value_coef * v_loss
+                if self.aux_loss is not None:
+                    loss = loss + self.aux_loss(self.model)
                 self.optimizer.zero_grad(set_to_none=True)
                 loss.backward()
                 distributed.all_reduce_grads(self.model.parameters())
@@ -295,6 +301,8 @@ class PPO:
             st.data.pop(k, None)
         out = distributed.mean_over_ranks({k: v / max(n, 1) for k, v in sums.items()})
         out["lr"] = self.lr
+        if self.aux_loss is not None:
+            out.update(self.aux_loss.end_update())
         return out
 
     def _minibatches(self):

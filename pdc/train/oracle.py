@@ -34,8 +34,11 @@ from pdc.rl.config import MLPConfig, PPOConfig, RunnerConfig
 from pdc.rl.runner import Runner
 from pdc.sim.factory import make_simulator
 from pdc.train.policy_io import copy_history, load_policy, save_policy
+from pdc.rl.checkpoint import latest_checkpoint
+from pdc.train.demo_learning import DemoConfig, DemoLoss, behaviour_clone, demo_steps
 from pdc.train.provenance import git_revision
-from pdc.train.resume import CheckpointMismatch, check_resumable, input_fingerprints
+from pdc.train.resume import (CheckpointMismatch, check_resumable, fingerprint,
+                              input_fingerprints)
 
 log = logging.getLogger(__name__)
 
@@ -64,6 +67,7 @@ class TrainOracleConfig:
     model: MLPConfig = field(default_factory=MLPConfig)
     ppo: PPOConfig = field(default_factory=_oracle_ppo)
     runner: RunnerConfig = field(default_factory=RunnerConfig)
+    demos: DemoConfig = field(default_factory=DemoConfig)  # learning from plan_demos' episodes
 
 
 @dataclass(frozen=True)
@@ -144,11 +148,11 @@ def make_tabletop_env(env_cfg: TabletopConfig, num_envs: int, substeps: int, num
 
 
 def train_resumable(env, policy, cfg, section: str, resolved: dict,
-                    checkpoints: Path) -> tuple[Runner, float]:
+                    checkpoints: Path, prepare=None) -> tuple[Runner, float]:
     """PPO on ``env`` with ``cfg.ppo`` / ``cfg.runner`` in ``checkpoints`` (checkpoints,
     TensorBoard, history.csv), continuing the newest checkpoint there (the caller has checked
-    its params with ``check_resumable`` before writing anything there); the runner and this
-    run's training seconds."""
+    its params with ``check_resumable`` before writing anything there); ``prepare(runner)``
+    runs before the first iteration. The runner and this run's training seconds."""
     try:
         runner = Runner(env, policy, cfg.ppo, cfg.runner, checkpoints,
                         log_dir=checkpoints / "tensorboard",
@@ -160,6 +164,8 @@ def train_resumable(env, policy, cfg, section: str, resolved: dict,
     if runner.resumed_from:
         log.info("resumed from %s (iteration %d, %d samples)", runner.resumed_from,
                  runner.iteration, runner.samples)
+    if prepare is not None:
+        prepare(runner)
     start = time.perf_counter()
     runner.learn()
     return runner, time.perf_counter() - start
@@ -183,10 +189,12 @@ def tabletop_fingerprints(inputs: TabletopPaths) -> dict[str, str]:
 
 
 @distributed.training_process
-def train_oracle(cfg: TrainOracleConfig, inputs: TabletopPaths, out: OutputPaths
-                 ) -> dict | None:
+def train_oracle(cfg: TrainOracleConfig, inputs: TabletopPaths, out: OutputPaths,
+                 demos: Path | None = None) -> dict | None:
     """Train (or resume), evaluate, write the model folder, the details and the headline
-    metrics; return the details (None on ranks other than 0, which only train)."""
+    metrics; return the details (None on ranks other than 0, which only train). ``demos``:
+    ``plan_demos``' dataset, read where ``cfg.demos`` learns from it
+    (``pdc.train.demo_learning``)."""
     main = distributed.is_main()
     rank_cfg = distributed.rank_config(cfg)  # this rank's seed and simulation threads
     env = make_tabletop_env(cfg.env, cfg.num_envs, cfg.substeps, rank_cfg.num_threads,
@@ -197,6 +205,11 @@ def train_oracle(cfg: TrainOracleConfig, inputs: TabletopPaths, out: OutputPaths
     policy.to(env.device)  # env.device_resident: the learner beside the simulation (a GPU)
     out.checkpoints.mkdir(parents=True, exist_ok=True)
     fingerprints = tabletop_fingerprints(inputs)
+    if cfg.demos.used:
+        if demos is None or not Path(demos).is_file():
+            raise FileNotFoundError(f"{demos}: train_oracle.demos learns from demonstrations; "
+                                    "missing (run `dvc repro plan_demos`)")
+        fingerprints["demos"] = fingerprint(Path(demos))
     check_resumable(out.checkpoints, cfg, "train_oracle", fingerprints)  # before any writing
     untrained_path = out.checkpoints / "untrained_metrics.json"
     if main and not untrained_path.exists():  # measured once, before training, to compare
@@ -206,8 +219,24 @@ def train_oracle(cfg: TrainOracleConfig, inputs: TabletopPaths, out: OutputPaths
                 "act_dim": env.act_dim, "objects": env.scene.grasps.objects,
                 "inputs": {k: str(v) for k, v in dataclasses.asdict(inputs).items()},
                 "input_sha256": fingerprints, "revision": git_revision()}
+    bc = {}
+    prepare = None
+    if cfg.demos.used:
+        demo_obs, demo_act = demo_steps(Path(demos), cfg.demos, env.obs_dim, env.act_dim)
+        if cfg.demos.bc_epochs and latest_checkpoint(out.checkpoints) is None:
+            start = time.perf_counter()
+            losses = behaviour_clone(policy, demo_obs, demo_act, cfg.demos,
+                                     torch.Generator().manual_seed(cfg.seed))
+            bc = {"bc_loss_first": losses[0], "bc_loss_last": losses[-1],
+                  "bc_steps": len(demo_obs), "bc_seconds": round(time.perf_counter() - start, 1)}
+            log.info("behaviour cloning: %d epochs over %d steps, loss %.3f -> %.3f",
+                     cfg.demos.bc_epochs, len(demo_obs), losses[0], losses[-1])
+        if cfg.demos.aug_coef > 0:
+            def prepare(runner):
+                runner.ppo.aux_loss = DemoLoss(demo_obs, demo_act, cfg.demos, cfg.seed,
+                                               runner.iteration)
     runner, train_seconds = train_resumable(env, policy, cfg, "train_oracle", resolved,
-                                            out.checkpoints)
+                                            out.checkpoints, prepare)
     if not main:
         env.close()
         env.sim.close()
@@ -218,7 +247,7 @@ def train_oracle(cfg: TrainOracleConfig, inputs: TabletopPaths, out: OutputPaths
     metrics = {**result["summary"], "untrained": json.loads(untrained_path.read_text()),
                "iterations": runner.iteration, "samples": runner.samples,
                "train_seconds_this_run": round(train_seconds, 1),
-               "unstable_resets": env.sim.num_unstable}
+               "unstable_resets": env.sim.num_unstable, **bc}
     write_outputs(out, policy, resolved, metrics, result["episodes"],
                   "# tabletop state oracle\n\n"
                   "- `policy.pt`: the policy's state dict (observation normaliser included); "
