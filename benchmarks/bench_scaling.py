@@ -50,7 +50,7 @@ def worker(args) -> None:
     from pdc.train.imitator import TrainImitatorConfig, make_env, make_policy
 
     torch.set_num_threads(1)
-    with distributed.session("auto"):
+    with distributed.process_group("auto"):
         base = load_section(TrainImitatorConfig, "train_imitator", REPO / "params.yaml")
         cfg = dataclasses.replace(
             base, num_envs=args.envs[0], num_threads=args.threads, sim_backend=args.backend,

@@ -105,7 +105,7 @@ def main() -> None:
     p.add_argument("--iterations", type=int, default=2)
     args = p.parse_args()
     torch.set_num_threads(1)
-    with distributed.session("gloo"):
+    with distributed.process_group("gloo"):
         policy, lr = ppo_run(args.envs, args.horizon, args.iterations)
         student = dagger_run(args.envs, args.horizon, args.iterations, args.out)
         name = f"rank{distributed.rank()}" if distributed.active() else "single"

@@ -123,7 +123,7 @@ def test_two_process_stage_logs_once_and_every_rank_resumes_after_a_kill(mini_li
 def test_one_process_does_nothing_distributed(monkeypatch):
     for var in ("LOCAL_RANK", "WORLD_SIZE"):
         monkeypatch.delenv(var, raising=False)
-    with distributed.session("auto"):
+    with distributed.process_group("auto"):
         assert not distributed.active() and distributed.world_size() == 1
         assert distributed.rank_seed(7) == 7 and distributed.is_main()
         g = [torch.ones(2, requires_grad=True)]

@@ -1,7 +1,7 @@
 """Training across processes with torch.distributed (started by torchrun): data-parallel PPO and
 DAgger. Every rank runs the same loop on its own envs; this module is the little they share.
 
-    with distributed.session(backend="auto"):   # init from torchrun's env vars, or nothing
+    with distributed.process_group(backend="auto"):  # init from torchrun's env vars, or nothing
         seed = distributed.rank_seed(cfg.seed)   # env / sampling RNGs: seed + rank
         ...                                      # model init: the same cfg.seed on every rank
         loss.backward(); distributed.all_reduce_grads(model.parameters()); clip; step
@@ -121,7 +121,7 @@ def resolve_backend(name: str = "auto") -> str:
 
 
 @contextmanager
-def session(backend: str = "auto") -> Iterator[None]:
+def process_group(backend: str = "auto") -> Iterator[None]:
     """Join the process group torchrun describes (RANK, WORLD_SIZE, LOCAL_RANK, MASTER_ADDR,
     MASTER_PORT), and leave it at the end; outside torchrun, or with one rank, do nothing."""
     backend = resolve_backend(backend)
@@ -138,12 +138,12 @@ def session(backend: str = "auto") -> Iterator[None]:
 
 
 def training_process(fn):
-    """Decorate a training stage's work ``fn(cfg, ...)``: run it inside ``session(cfg.
+    """Decorate a training stage's work ``fn(cfg, ...)``: run it inside ``process_group(cfg.
     dist_backend)`` with torch's global generator seeded ``rank_seed(cfg.seed)`` and, when
     ``cfg.torch_threads`` > 0, that many intra-op threads. One process: just those two."""
     @functools.wraps(fn)
     def run(cfg, *args, **kwargs):
-        with session(cfg.dist_backend):
+        with process_group(cfg.dist_backend):
             torch.manual_seed(rank_seed(cfg.seed))
             if cfg.torch_threads > 0:
                 torch.set_num_threads(cfg.torch_threads)
@@ -296,5 +296,5 @@ def _sum_over_ranks(t: torch.Tensor) -> torch.Tensor:
 __all__ = ["active", "all_reduce_grads", "assert_same", "barrier", "broadcast_module",
            "is_main", "launched", "local_rank", "maybe_relaunch", "mean_over_ranks",
            "mean_scalar", "mean_std", "moments", "rank", "rank_config", "rank_seed",
-           "resolve_backend", "session", "sim_device", "sim_threads", "sum_over_ranks",
+           "process_group", "resolve_backend", "sim_device", "sim_threads", "sum_over_ranks",
            "training_process", "world_size"]
