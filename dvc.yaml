@@ -306,12 +306,15 @@ stages:
       - pdc/assets/mjcf.py
       - pdc/config.py
       - pdc/data/__init__.py
+      - pdc/data/grab_ids.py
+      - pdc/data/mini
       - pdc/data/motionlib.py
       - pdc/data/npz.py
       - pdc/data/rotations.py
       - pdc/envs/__init__.py
       - pdc/envs/arrays.py
       - pdc/envs/decisions.py
+      - pdc/envs/grip.py
       - pdc/envs/imitation.py
       - pdc/envs/imitation_terms.py
       - pdc/envs/latent.py
@@ -332,6 +335,7 @@ stages:
       - pdc/eval/tabletop.py
       - pdc/humanoid/__init__.py
       - pdc/humanoid/builder.py
+      - pdc/humanoid/kinematics.py
       - pdc/humanoid/skeleton.py
       - pdc/humanoid/smplx_model.py
       - pdc/io.py
@@ -401,12 +405,15 @@ stages:
       - pdc/assets/mjcf.py
       - pdc/config.py
       - pdc/data/__init__.py
+      - pdc/data/grab_ids.py
+      - pdc/data/mini
       - pdc/data/motionlib.py
       - pdc/data/npz.py
       - pdc/data/rotations.py
       - pdc/envs/__init__.py
       - pdc/envs/arrays.py
       - pdc/envs/decisions.py
+      - pdc/envs/grip.py
       - pdc/envs/imitation.py
       - pdc/envs/imitation_terms.py
       - pdc/envs/latent.py
@@ -427,6 +434,7 @@ stages:
       - pdc/eval/tabletop.py
       - pdc/humanoid/__init__.py
       - pdc/humanoid/builder.py
+      - pdc/humanoid/kinematics.py
       - pdc/humanoid/skeleton.py
       - pdc/humanoid/smplx_model.py
       - pdc/io.py
@@ -505,12 +513,15 @@ stages:
       - pdc/assets/mjcf.py
       - pdc/config.py
       - pdc/data/__init__.py
+      - pdc/data/grab_ids.py
+      - pdc/data/mini
       - pdc/data/motionlib.py
       - pdc/data/npz.py
       - pdc/data/rotations.py
       - pdc/envs/__init__.py
       - pdc/envs/arrays.py
       - pdc/envs/decisions.py
+      - pdc/envs/grip.py
       - pdc/envs/imitation.py
       - pdc/envs/imitation_terms.py
       - pdc/envs/latent.py
@@ -532,6 +543,7 @@ stages:
       - pdc/eval/tabletop.py
       - pdc/humanoid/__init__.py
       - pdc/humanoid/builder.py
+      - pdc/humanoid/kinematics.py
       - pdc/humanoid/skeleton.py
       - pdc/humanoid/smplx_model.py
       - pdc/io.py
@@ -608,12 +620,15 @@ stages:
       - pdc/assets/mjcf.py
       - pdc/config.py
       - pdc/data/__init__.py
+      - pdc/data/grab_ids.py
+      - pdc/data/mini
       - pdc/data/motionlib.py
       - pdc/data/npz.py
       - pdc/data/rotations.py
       - pdc/envs/__init__.py
       - pdc/envs/arrays.py
       - pdc/envs/decisions.py
+      - pdc/envs/grip.py
       - pdc/envs/imitation.py
       - pdc/envs/imitation_terms.py
       - pdc/envs/kitchen.py
@@ -642,6 +657,7 @@ stages:
       - pdc/eval/tabletop.py
       - pdc/humanoid/__init__.py
       - pdc/humanoid/builder.py
+      - pdc/humanoid/kinematics.py
       - pdc/humanoid/skeleton.py
       - pdc/humanoid/smplx_model.py
       - pdc/io.py
@@ -725,6 +741,8 @@ stages:
       - pdc/assets/mjcf.py
       - pdc/config.py
       - pdc/data/__init__.py
+      - pdc/data/grab_ids.py
+      - pdc/data/mini
       - pdc/data/motionlib.py
       - pdc/data/npz.py
       - pdc/data/rotations.py
@@ -732,6 +750,7 @@ stages:
       - pdc/eval
       - pdc/humanoid/__init__.py
       - pdc/humanoid/builder.py
+      - pdc/humanoid/kinematics.py
       - pdc/humanoid/skeleton.py
       - pdc/humanoid/smplx_model.py
       - pdc/io.py

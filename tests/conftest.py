@@ -85,7 +85,7 @@ def kill_after_checkpoint(proc, folder: Path, iteration: int = 3, timeout: float
 # loadfile``) finish together instead of one of them running a long file alone at the end.
 LONG_FILES = ("test_train_imitator.py", "test_kitchen_task.py", "test_distributed.py",
               "test_kitchens.py", "test_train_tabletop.py", "test_distill_prior.py",
-              "test_tabletop.py", "test_evaluate.py")
+              "test_tabletop.py", "test_evaluate.py", "test_plan.py")
 
 
 def pytest_collection_modifyitems(config, items):

@@ -209,3 +209,26 @@ def test_train_oracle_learns_from_demonstrations(inputs, tmp_path):  # noqa: F81
     assert m["bc_loss_last"] < m["bc_loss_first"]
     header = (tmp_path / "p.csv").read_text().splitlines()[0]
     assert "loss/demo_weight" in header and "loss/demo_nll" in header
+
+
+def test_grip_synergy_closes_the_commanded_hand_on_top_of_the_decoder(inputs):  # noqa: F811
+    """The grip actions (the last two) add each hand's full curl to its finger targets and
+    nothing else; zero grip is the decoder's targets. Breaks if the hands swap, the synergy
+    moves a non-finger joint or the latent part of the action shifts by the two."""
+    from pdc.envs.grip import synergies
+    env = _env(inputs, 2, grip_synergy=True)
+    assert env.act_dim == 4 + 2
+    env.reset()
+    z = torch.zeros(2, env.act_dim)
+    z[:, :4] = torch.randn(2, 4, generator=torch.Generator().manual_seed(0))
+    base = env.actions_to_targets(z)
+    z[0, 4], z[1, 5] = 0.5, 0.5  # env 0 closes its left hand, env 1 its right
+    closed = env.actions_to_targets(z)
+    syn = synergies()
+    lo, hi = env.ctrl_lo, env.ctrl_hi
+    for row, side in ((0, 0), (1, 1)):
+        assert np.allclose(closed[row], np.clip(base[row] + 0.5 * syn[side], lo, hi))
+        moved = np.flatnonzero(np.abs(closed[row] - base[row]) > 1e-12)
+        assert set(moved) <= set(np.flatnonzero(syn[side])), moved
+    with pytest.raises(ValueError, match="grip_synergy adds to the latent"):
+        _env(inputs, 1, grip_synergy=True, action_space="joints")

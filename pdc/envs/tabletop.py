@@ -39,6 +39,7 @@ from pdc.envs import schedule as sch
 from pdc.envs import tabletop_terms as tt
 from pdc.envs.arrays import DeviceArrays, as_tensor, host
 from pdc.envs.decisions import held_step
+from pdc.envs.grip import synergies as grip_synergies
 from pdc.envs.latent import LatentActions, proprioception_of
 from pdc.envs.observations import heading_inverse, rot6d, to_heading
 from pdc.envs.tabletop_config import (TabletopConfig, _default_rewards,  # noqa: F401 (re-exported)
@@ -104,7 +105,12 @@ class TabletopEnv(StartPoses, DeviceArrays):
         self.ctrl_lo, self.ctrl_hi = lo, hi
         scale = latent.action_scale if latent is not None else 1.0
         self.action_scale = scale * 0.5 * (hi - lo)
-        self.act_dim = latent.latent_dim if cfg.action_space == "latent" else sim.nu
+        self.grip = bool(getattr(cfg, "grip_synergy", False))  # the kitchen's config: none
+        if self.grip and cfg.action_space != "latent":
+            raise ValueError("grip_synergy adds to the latent action space (action_space: "
+                             f"latent), not to {cfg.action_space!r}")
+        self.act_dim = (latent.latent_dim + 2 * self.grip if cfg.action_space == "latent"
+                        else sim.nu)
         self._starts = self._standing_frames(library)
         cam = scene.model.camera("head_cam")  # its position and view axis (-z), Head frame
         self.eye_local = cam.pos.copy()
@@ -119,7 +125,8 @@ class TabletopEnv(StartPoses, DeviceArrays):
         self._task = {k: self._to_task(v) for k, v in
                       (("hand_pos_o", g.hand_pos_o), ("hand_quat_o", g.hand_quat_o),
                        ("bps", g.bps), ("eye", self.eye_local), ("gaze", self.gaze_local),
-                       ("lo", lo), ("hi", hi), ("scale", self.action_scale))}
+                       ("lo", lo), ("hi", hi), ("scale", self.action_scale),
+                       ("grip", grip_synergies()))}
 
     def _init_state(self) -> None:
         """The per-env episode state (zeros until ``reset``)."""
@@ -311,12 +318,23 @@ class TabletopEnv(StartPoses, DeviceArrays):
         return mean / np.maximum(self.action_scale, 1e-6)
 
     def actions_to_targets(self, actions: torch.Tensor) -> np.ndarray:
+        """PD targets [N, nu] of actions [N, act_dim]: the latent through the decoder (or the
+        joint action), scaled to the joints' ranges; with ``grip_synergy`` the last two actions
+        close the left and right hand (``pdc.envs.grip``), added after."""
+        grip = None
+        if self.grip:
+            actions, grip = actions[:, :-2], actions[:, -2:]
         if self.cfg.action_space == "latent":
             actions = self.latent.actions(self._proprio, actions.float())
-        a = (actions.detach().to(self.device, self.sim.torch_dtype) if self.device_resident
-             else actions.detach().cpu().numpy().astype(np.float64))
-        k = self._task
-        return array_namespace(a).clip(k["scale"] * a, k["lo"], k["hi"])
+        host_kind = lambda x: (x.detach().to(self.device, self.sim.torch_dtype)  # noqa: E731
+                               if self.device_resident
+                               else x.detach().cpu().numpy().astype(np.float64))
+        a, k = host_kind(actions), self._task
+        xp = array_namespace(a)
+        targets = xp.clip(k["scale"] * a, k["lo"], k["hi"])
+        if grip is not None:
+            targets = xp.clip(targets + host_kind(grip) @ k["grip"], k["lo"], k["hi"])
+        return targets
 
     REWARD_TERMS = tt.REWARD_TERMS  # the registry ``combine`` reads (the kitchen adds drawer)
 

@@ -31,6 +31,8 @@ class TabletopConfig:
     split: str = "train"
     action_space: str = "latent"      # latent (PULSE-X) | joints (ablation)
     latent_basis: int = 0             # >0: act in that many residual-basis directions
+    grip_synergy: bool = False        # two more actions: each hand's full curl added to its
+                                      # finger targets (pdc.envs.grip; docs/plan.md)
     contact_start_s: float = 2.0      # pick the object up by then (paper: 2 s)
     carry_s: float = 2.0              # then carry it to the marker (paper: 2 s)
     release_s: float = 1.0            # then let go; the episode ends after this
