@@ -62,6 +62,7 @@ def probe_model(asset: ObjectAsset, quat: np.ndarray, weld: str, side: str,
     ob = m.body("o/object").id
     m.body_mass[ob] *= density_scale
     m.body_inertia[ob] *= density_scale
+    mujoco.mj_setConst(m, mujoco.MjData(m))  # the inverse weights the solver reads
     return m, z
 
 
@@ -114,7 +115,9 @@ def trial(m, hm, z, g: dict, i: int, sides: list[str], weld: str, offset: np.nda
         data.ctrl[:] = np.clip(dof + c * close, lo, hi)
         data.mocap_pos[mid] = anchor + c * move + [0.0, 0.0, LIFT_M * ramp(t, *LIFT_S)]
         mujoco.mj_step(m, data)
-    return float(data.qpos[oa + 2] - z)
+    unstable = data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0
+    rise = float(data.qpos[oa + 2] - z)
+    return -np.inf if unstable or not np.isfinite(rise) else rise
 
 
 def probe(objects: Path, pregrasps: Path, trials: int, weld: str, friction: float | None,
