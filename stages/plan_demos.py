@@ -53,10 +53,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"plan_demos: {exc}", file=sys.stderr)
         return 1
     summary = summarize_demos(demos)
-    write_dataset(Path(args.out), demos, summary,
-                  {"plan_demos": dataclasses.asdict(cfg), "env": dataclasses.asdict(env_cfg)})
-    write_metrics(args.metrics, summary, demos_headline(summary),
-                  Path(args.out) / "stats.json")
+    write_dataset(Path(args.out), demos)
+    details = {**summary, "config": {"plan_demos": dataclasses.asdict(cfg),
+                                     "env": dataclasses.asdict(env_cfg)}}
+    write_metrics(args.metrics, details, demos_headline(summary), Path(args.out) / "stats.json")
     print(f"plan_demos: {summary['demos']} demonstrations, lift {summary['lift_rate']:.2f}, "
           f"success {summary['success_rate']:.2f}, {summary['seconds_per_demo']:.1f} s and "
           f"{summary['env_steps_per_demo']:.0f} env-steps each")

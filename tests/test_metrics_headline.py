@@ -188,6 +188,10 @@ def _stage_details() -> dict:
             "finger_clipped_fraction": 0.0, "formats": {"smplh": 3, "smplx": 17}, "fps": 30.0,
             "frames": 3210, "hand_clips_available": 5, "hands": {"grab": 5, "own": 15},
             "hours": 0.029722}),
+        "plan_demos": (H.demos_headline, {
+            "demos": 4, "lift_rate": 0.25, "success_rate": 0.0, "pregrasp_distance_m": 0.364,
+            "env_steps_per_demo": 13776.0, "seconds_per_demo": 31.6, "steps": 458,
+            "per_object": {"torusmedium": {"demos": 1, "lift_rate": 1.0}}}),
         "extract_pregrasps": (H.pregrasps_headline, {
             "sequences": 5, "sequences_read": 5, "objects": 5, "dropped": {},
             "dropped_sequences": [], "objects_by_split": {"test": ["spheremedium"]},
@@ -372,7 +376,8 @@ def test_dvc_yaml_declares_every_row_file_and_the_details_beside_them():
     stages = yaml.safe_load((ROOT / "dvc.yaml").read_text())["stages"]
     data_details = {"retarget": "data/processed/motions/stats.json",
                     "extract_pregrasps": "data/processed/pregrasps/stats.json",
-                    "synth_kitchens": "data/processed/kitchens"}
+                    "synth_kitchens": "data/processed/kitchens",
+                    "plan_demos": "data/processed/demos/stats.json"}
     assert not [p for _, p in declared_metrics() if p.endswith("_details.json")]
     with_metrics = [name for name, stage in stages.items() if stage.get("metrics")]
     assert set(with_metrics) == {*H.ROW_FILES, "evaluate"}
@@ -403,8 +408,10 @@ def test_declared_metrics_files_in_the_checkout_are_rows(stage, path):
 STAGE_HEADLINES = {"retarget": H.motions_headline, "extract_pregrasps": H.pregrasps_headline,
                    "synth_kitchens": H.kitchens_headline, "train_imitator": H.imitator_headline,
                    "distill_prior": H.prior_headline, "train_oracle": H.tabletop_headline,
-                   "train_tabletop": H.tabletop_headline, "train_kitchen": H.kitchen_headline}
+                   "train_tabletop": H.tabletop_headline, "train_kitchen": H.kitchen_headline,
+                   "plan_demos": H.demos_headline}
 DATA_DETAILS = {"retarget": "data/processed/motions/stats.json",
+                "plan_demos": "data/processed/demos/stats.json",
                 "extract_pregrasps": "data/processed/pregrasps/stats.json",
                 "synth_kitchens": "data/processed/kitchens/stats.json"}
 

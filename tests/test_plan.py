@@ -123,6 +123,7 @@ def test_stage_writes_demonstrations_and_resumes_from_the_finished_ones(inputs, 
     assert headline["kept"] == episodes and 0.0 <= headline["pick"] <= 1.0
     stats = json.loads((tmp_path / "demos" / "stats.json").read_text())
     assert set(stats["per_object"]) == set(d["object"].tolist())
+    assert stats["config"]["plan_demos"]["per_object"] == 1
     assert stats["env_steps_per_demo"] > 0 and stats["seconds_per_demo"] > 0
     (folder,) = (tmp_path / "work").iterdir()
     files = sorted(folder.glob("demo_*.npz"))
@@ -184,9 +185,9 @@ def test_behaviour_cloning_fits_and_the_demo_term_is_resumable(inputs, tmp_path)
 def test_train_oracle_learns_from_demonstrations(inputs, tmp_path):  # noqa: F811
     """The stage with ``demos`` on: BC before the first iteration (its loss in the details),
     the demonstrations' term logged in every iteration; a missing dataset is named."""
-    from pdc.plan.demos import summarize_demos, write_dataset
+    from pdc.plan.demos import write_dataset
     demos = _demos(inputs, tmp_path)
-    write_dataset(tmp_path / "d", demos, summarize_demos(demos), {})
+    write_dataset(tmp_path / "d", demos)
     params = tmp_path / "params.yaml"
     params.write_text(yaml.safe_dump({"train_oracle": {
         "num_envs": 2, "num_threads": 1, "eval_rounds": 1, "env": ENV,

@@ -7,7 +7,8 @@ start of its own seed; ``per_object`` starts per training object are taken in se
 Finished demonstrations are kept one file each in the work folder (a DVC ``persist`` output),
 in a subfolder named by the fingerprint of the params and the inputs, so an interrupted run
 resumes and a run under other params never mixes with (or deletes) another's. The dataset
-(``demos.npz``) and its ``stats.json`` are written from those files at the end.
+(``demos.npz``) is written from those files at the end (the stage writes ``stats.json``, the
+summary and config, beside it).
 
 ``demos.npz`` (T steps in all over E episodes):
   obs [T, obs_dim] float32, actions [T, act_dim] float32, rewards [T] float32,
@@ -28,7 +29,6 @@ from pathlib import Path
 import numpy as np
 
 from pdc.envs.tabletop import TabletopConfig
-from pdc.io import write_json
 from pdc.plan.config import PlannerConfig
 from pdc.plan.episode import Demo, plan_episode, start_episode
 from pdc.plan.mpc import Planner
@@ -154,8 +154,8 @@ def summarize_demos(demos: list[Demo]) -> dict:
                            for n in names}}
 
 
-def write_dataset(out: Path, demos: list[Demo], summary: dict, config: dict) -> None:
-    """``out/demos.npz`` (module docstring) and ``out/stats.json`` (the summary and config)."""
+def write_dataset(out: Path, demos: list[Demo]) -> None:
+    """``out/demos.npz`` (module docstring)."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     rec = [d.record for d in demos]
@@ -173,7 +173,6 @@ def write_dataset(out: Path, demos: list[Demo], summary: dict, config: dict) -> 
         pregrasp_distance_m=np.array([r["pregrasp_distance_m"] for r in rec], np.float64),
         env_steps=np.array([d.env_steps for d in demos], np.int64),
         seconds=np.array([d.seconds for d in demos], np.float64))
-    write_json(out / "stats.json", {**summary, "config": config})
 
 
 def load_dataset(path: Path) -> dict[str, np.ndarray]:
