@@ -23,7 +23,7 @@ Context keys (N envs, hand axis [2] = L, R, J = 16 joints per hand: wrist + 15 f
   far_steps              [N] int  consecutive carrying steps with the object far from the marker
 
 Rewards (weights and parameters come from params.yaml; ``docs/tabletop.md`` has the equations):
-approach, pregrasp, hold, wrist, arrive, undisturbed, object, grasp, release, look_at, upright.
+approach, pregrasp, hold, wrist, arrive, undisturbed, object, grasp, release, look_at, head_height.
 Terminations: no_contact,
 late_contact, far_from_marker, fallen.
 
@@ -206,7 +206,7 @@ def look_at(ctx: dict):
     return 1.0 - xp.sqrt(1.0 - cos)
 
 
-def upright(ctx: dict, low: float = 0.9, high: float = 1.3):
+def head_height(ctx: dict, low: float = 0.9, high: float = 1.3):
     """Standing up: the head's height between ``low`` (0) and ``high`` (1), clipped (m). The
     fallen termination ends an episode at 0.6 m; a body bent over the table far enough to fall
     a moment later costs nothing before it."""
@@ -216,7 +216,7 @@ def upright(ctx: dict, low: float = 0.9, high: float = 1.3):
 
 REWARD_TERMS = {"approach": approach, "pregrasp": pregrasp, "hold": hold, "wrist": wrist,
                 "arrive": arrive, "undisturbed": undisturbed, "object": object_, "grasp": grasp,
-                "release": release, "look_at": look_at, "upright": upright}
+                "release": release, "look_at": look_at, "head_height": head_height}
 
 
 # -- terminations: [N] bool ---------------------------------------------------------------------

@@ -16,7 +16,7 @@ def _plan_rewards() -> dict:
             "grasp": {"weight": 2.0, "params": {"lift_height": 0.05}},
             "object": {"weight": 3.0, "params": {"k": 5.0}},
             "release": {"weight": 1.0, "params": {}},
-            "upright": {"weight": 1.0, "params": {"low": 1.0, "high": 1.3}}}
+            "head_height": {"weight": 1.0, "params": {"low": 1.0, "high": 1.3}}}
 
 
 @dataclass(frozen=True)
