@@ -331,8 +331,9 @@ train_oracle:
     keep_checkpoints: 2
     seed: 0
   demos:                    # learning from plan_demos' episodes (docs/plan.md); 0 and 0: pure PPO
-    bc_epochs: 0              # behaviour-cloning passes before PPO
-    aug_coef: 0.0             # weight of the demonstrations' NLL in every PPO minibatch
+    bc_epochs: 50             # behaviour-cloning passes before PPO
+    aug_coef: 0.5             # weight of the demonstrations' NLL in every PPO minibatch,
+    aug_decay: 0.95           # times this per iteration (docs/experiments/planner-grasps.md)
 
 # Visual tabletop policy (docs/visual_policy.md): CNN(-Siamese)-GRU-MLP from the agent's view,
 # recurrent PPO, asymmetric critic. Mini scale: about 9 minutes on 2 cores; paper: params-paper.yaml.
