@@ -177,7 +177,7 @@ def test_behaviour_cloning_fits_and_the_demo_term_is_resumable(inputs, tmp_path)
     a, b = DemoLoss(obs, act, cfg, seed=0, iteration=3), DemoLoss(obs, act, cfg, seed=0,
                                                                      iteration=3)
     assert a.weight == pytest.approx(0.5 * 0.9 ** 3)
-    assert float(a(policy)) == pytest.approx(float(b(policy)))
+    assert float(a(policy).detach()) == pytest.approx(float(b(policy).detach()))
     logged = a.end_update()
     assert logged["demo_weight"] == pytest.approx(0.5 * 0.9 ** 3) and a.iteration == 4
 
