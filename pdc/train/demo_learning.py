@@ -18,6 +18,7 @@ Two levers, each off at 0 (then the oracle is pure PPO):
 from __future__ import annotations
 
 import logging
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -25,6 +26,7 @@ import numpy as np
 import torch
 
 from pdc.plan.demos import load_dataset
+from pdc.rl.checkpoint import latest_checkpoint
 from pdc.rl.ppo import gaussian_log_prob
 
 log = logging.getLogger(__name__)
@@ -115,3 +117,23 @@ class DemoLoss:
         self.iteration += 1
         self._gen = None
         return out
+
+
+def learn_from_demos(policy, path: Path, cfg: DemoConfig, env, seed: int, checkpoints: Path):
+    """A training stage's use of the demonstrations of ``path`` for ``policy`` on ``env``
+    (its ``obs_dim`` and ``act_dim``): behaviour cloning now where the run starts fresh (no
+    checkpoint in ``checkpoints``), and the PPO hook that installs ``DemoLoss`` where
+    ``aug_coef`` > 0. Returns (BC's figures for the details, ``prepare(runner)`` or None)."""
+    obs, actions = demo_steps(Path(path), cfg, env.obs_dim, env.act_dim)
+    figures = {}
+    if cfg.bc_epochs and latest_checkpoint(checkpoints) is None:
+        start = time.perf_counter()
+        losses = behaviour_clone(policy, obs, actions, cfg, torch.Generator().manual_seed(seed))
+        figures = {"bc_loss_first": losses[0], "bc_loss_last": losses[-1], "bc_steps": len(obs),
+                   "bc_seconds": round(time.perf_counter() - start, 1)}
+        log.info("behaviour cloning: %d epochs over %d steps, loss %.3f -> %.3f",
+                 cfg.bc_epochs, len(obs), losses[0], losses[-1])
+
+    def prepare(runner) -> None:
+        runner.ppo.aux_loss = DemoLoss(obs, actions, cfg, seed, runner.iteration)
+    return figures, (prepare if cfg.aug_coef > 0 else None)

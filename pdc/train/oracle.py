@@ -33,9 +33,8 @@ from pdc.rl import distributed
 from pdc.rl.config import MLPConfig, PPOConfig, RunnerConfig
 from pdc.rl.runner import Runner
 from pdc.sim.factory import make_simulator
+from pdc.train.demo_learning import DemoConfig, learn_from_demos
 from pdc.train.policy_io import copy_history, load_policy, save_policy
-from pdc.rl.checkpoint import latest_checkpoint
-from pdc.train.demo_learning import DemoConfig, DemoLoss, behaviour_clone, demo_steps
 from pdc.train.provenance import git_revision
 from pdc.train.resume import (CheckpointMismatch, check_resumable, fingerprint,
                               input_fingerprints)
@@ -219,22 +218,8 @@ def train_oracle(cfg: TrainOracleConfig, inputs: TabletopPaths, out: OutputPaths
                 "act_dim": env.act_dim, "objects": env.scene.grasps.objects,
                 "inputs": {k: str(v) for k, v in dataclasses.asdict(inputs).items()},
                 "input_sha256": fingerprints, "revision": git_revision()}
-    bc = {}
-    prepare = None
-    if cfg.demos.used:
-        demo_obs, demo_act = demo_steps(Path(demos), cfg.demos, env.obs_dim, env.act_dim)
-        if cfg.demos.bc_epochs and latest_checkpoint(out.checkpoints) is None:
-            start = time.perf_counter()
-            losses = behaviour_clone(policy, demo_obs, demo_act, cfg.demos,
-                                     torch.Generator().manual_seed(cfg.seed))
-            bc = {"bc_loss_first": losses[0], "bc_loss_last": losses[-1],
-                  "bc_steps": len(demo_obs), "bc_seconds": round(time.perf_counter() - start, 1)}
-            log.info("behaviour cloning: %d epochs over %d steps, loss %.3f -> %.3f",
-                     cfg.demos.bc_epochs, len(demo_obs), losses[0], losses[-1])
-        if cfg.demos.aug_coef > 0:
-            def prepare(runner):
-                runner.ppo.aux_loss = DemoLoss(demo_obs, demo_act, cfg.demos, cfg.seed,
-                                               runner.iteration)
+    bc, prepare = learn_from_demos(policy, demos, cfg.demos, env, cfg.seed, out.checkpoints) \
+        if cfg.demos.used else ({}, None)
     runner, train_seconds = train_resumable(env, policy, cfg, "train_oracle", resolved,
                                             out.checkpoints, prepare)
     if not main:
