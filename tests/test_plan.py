@@ -27,6 +27,7 @@ from pdc.train.oracle import make_tabletop_env
 
 ENV = {"latent_basis": 4, "spawn_y": "hand"}
 TINY = {"samples": 6, "horizon": 4, "replan_every": 2, "knots": 2}
+TEST_SPLIT = {**ENV, "split": "test"}  # one object: the stage's runs stay short
 
 
 def _env(inputs, n, **cfg):  # noqa: F811
@@ -89,11 +90,11 @@ def test_the_plan_kept_scores_at_least_the_zero_plan(inputs):  # noqa: F811
     assert 0 < planner.env_steps <= 2 * 8 * cfg.horizon  # two scorings of 8 rollouts
 
 
-def _stage_params(path: Path, per_object: int = 1, **planner) -> Path:
+def _stage_params(path: Path, per_object: int = 2, **planner) -> Path:
     path.write_text(yaml.safe_dump({
         "plan_demos": {"seed": 0, "per_object": per_object, "num_threads": 1,
                        "planner": {**TINY, **planner}},
-        "train_oracle": {"env": ENV}}))
+        "train_oracle": {"env": TEST_SPLIT}}))
     return path
 
 
@@ -114,8 +115,8 @@ def test_stage_writes_demonstrations_and_resumes_from_the_finished_ones(inputs, 
     assert proc.returncode == 0, out
     d = load_dataset(tmp_path / "demos" / "demos.npz")
     episodes = len(d["start_seed"])
-    assert episodes == 4  # one per training object
-    assert sorted(d["object"].tolist()) == sorted(set(d["object"].tolist()))
+    assert episodes == 2 and set(d["object"].tolist()) == {"spheremedium"}  # 2 per object
+    assert len(set(d["start_seed"].tolist())) == 2
     assert d["obs"].shape[0] == d["actions"].shape[0] == d["episode"].shape[0]
     assert d["actions"].shape[1] == 4 and np.isfinite(d["obs"]).all()
     assert set(np.unique(d["episode"])) == set(range(episodes))
@@ -123,7 +124,7 @@ def test_stage_writes_demonstrations_and_resumes_from_the_finished_ones(inputs, 
     assert headline["kept"] == episodes and 0.0 <= headline["pick"] <= 1.0
     stats = json.loads((tmp_path / "demos" / "stats.json").read_text())
     assert set(stats["per_object"]) == set(d["object"].tolist())
-    assert stats["config"]["plan_demos"]["per_object"] == 1
+    assert stats["config"]["plan_demos"]["per_object"] == 2
     assert stats["env_steps_per_demo"] > 0 and stats["seconds_per_demo"] > 0
     (folder,) = (tmp_path / "work").iterdir()
     files = sorted(folder.glob("demo_*.npz"))
@@ -156,7 +157,7 @@ def test_a_broken_demonstration_file_is_named(tmp_path):
 
 def _demos(inputs, tmp_path):  # noqa: F811
     cfg = from_dict(PlanDemosConfig, {"per_object": 1, "num_threads": 1, "planner": TINY})
-    return plan_demos(cfg, from_dict(TabletopConfig, ENV), inputs, make_tabletop_env, {},
+    return plan_demos(cfg, from_dict(TabletopConfig, TEST_SPLIT), inputs, make_tabletop_env, {},
                       tmp_path / "work", lambda m: None)
 
 
