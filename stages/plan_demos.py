@@ -19,10 +19,9 @@ from pathlib import Path
 
 import torch
 
-from pdc.config import from_dict, load_params
-from pdc.envs.tabletop import TabletopConfig
+from pdc.config import load_params
 from pdc.eval.headline import demos_headline, write_metrics
-from pdc.plan.demos import PlanDemosConfig, plan_demos, summarize_demos, write_dataset
+from pdc.plan.demos import load_configs, plan_demos, summarize_demos, write_dataset
 from pdc.train.oracle import (TabletopPaths, add_input_flags, make_tabletop_env,
                               tabletop_fingerprints)
 
@@ -41,10 +40,7 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(message)s")
     torch.set_num_threads(1)
     try:
-        params = load_params(args.params)
-        cfg = from_dict(PlanDemosConfig, params.get("plan_demos"), "plan_demos")
-        env_cfg = from_dict(TabletopConfig, params.get("train_oracle", {}).get("env"),
-                            "train_oracle.env")
+        cfg, env_cfg = load_configs(load_params(args.params))
         inputs = TabletopPaths.from_args(args)
         demos = plan_demos(cfg, env_cfg, inputs, make_tabletop_env,
                            tabletop_fingerprints(inputs), Path(args.work),

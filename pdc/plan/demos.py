@@ -28,6 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
+from pdc.config import from_dict
 from pdc.envs.tabletop import TabletopConfig
 from pdc.plan.config import PlannerConfig
 from pdc.plan.episode import Demo, plan_episode, start_episode
@@ -45,6 +46,14 @@ class PlanDemosConfig:
     num_threads: int = 0       # simulation threads; 0 = every CPU of this process
     substeps: int = 4          # physics steps per control step (as train_oracle's)
     planner: PlannerConfig = field(default_factory=PlannerConfig)
+
+
+def load_configs(params: dict) -> tuple[PlanDemosConfig, TabletopConfig]:
+    """The ``plan_demos`` section and the task it plans (``train_oracle.env``) of a params
+    mapping (``pdc.config.load_params``); unknown keys raise naming the section."""
+    return (from_dict(PlanDemosConfig, params.get("plan_demos"), "plan_demos"),
+            from_dict(TabletopConfig, (params.get("train_oracle") or {}).get("env"),
+                      "train_oracle.env"))
 
 
 def make_planner(env_cfg: TabletopConfig, cfg: PlanDemosConfig, inputs, make_env):

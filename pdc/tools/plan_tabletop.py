@@ -21,9 +21,9 @@ from pathlib import Path
 
 import torch
 
-from pdc.config import from_dict, load_params
+from pdc.config import load_params
 from pdc.envs.tabletop import TabletopConfig
-from pdc.plan.demos import PlanDemosConfig, plan_demos, summarize_demos
+from pdc.plan.demos import PlanDemosConfig, load_configs, plan_demos, summarize_demos
 from pdc.train.oracle import TabletopPaths, add_input_flags, make_tabletop_env
 
 PLANNER_FLAGS = ("samples", "horizon", "iterations", "sigma", "replan_every", "knots",
@@ -31,10 +31,7 @@ PLANNER_FLAGS = ("samples", "horizon", "iterations", "sigma", "replan_every", "k
 
 
 def configs(args) -> tuple[PlanDemosConfig, TabletopConfig]:
-    params = load_params(args.params)
-    cfg = from_dict(PlanDemosConfig, params.get("plan_demos", {}), "plan_demos")
-    env = from_dict(TabletopConfig, params.get("train_oracle", {}).get("env", {}),
-                    "train_oracle.env")
+    cfg, env = load_configs(load_params(args.params))
     planner = {k: getattr(args, k) for k in PLANNER_FLAGS if getattr(args, k) is not None}
     cfg = dataclasses.replace(cfg, planner=dataclasses.replace(cfg.planner, **planner))
     for key in ("per_object", "seed"):
