@@ -54,6 +54,13 @@ def make_planning_env(env) -> None:
     env.goal_period = NEVER
 
 
+def knot_weights(positions: np.ndarray, knots: int) -> np.ndarray:
+    """[P, knots]: linear-interpolation weights of ``knots`` evenly spaced knots at the
+    fractional knot ``positions`` [P] (each in [0, knots - 1])."""
+    w = np.clip(1.0 - np.abs(positions[:, None] - np.arange(knots)[None]), 0.0, None)
+    return w / w.sum(axis=1, keepdims=True)
+
+
 class Planner:
     """Predictive sampling / CEM (``PlannerConfig``) on ``env``, the planning env."""
 
@@ -70,10 +77,13 @@ class Planner:
         self.act_dim = env.act_dim
         self.nominal = np.zeros((cfg.knots, self.act_dim))  # the current plan's knots
         self._queue: list[np.ndarray] = []  # actions of the current plan still to act
-        # [horizon, knots]: the linear interpolation of the knots at every step of a plan
-        t = np.linspace(0.0, cfg.knots - 1, cfg.horizon)
-        w = np.clip(1.0 - np.abs(t[:, None] - np.arange(cfg.knots)[None]), 0.0, None)
-        self._interp = w / w.sum(axis=1, keepdims=True)
+        # the linear interpolation of the knots at every step of a plan [horizon, knots], and at
+        # every knot's time ``replan_every`` steps on [knots, knots] (past the end: the last)
+        k, h = cfg.knots, cfg.horizon
+        self._interp = knot_weights(np.linspace(0.0, k - 1, h), k)
+        step = (k - 1) / max(h - 1, 1)  # knots per control step
+        on = (np.arange(k) * (h - 1) / max(k - 1, 1) + cfg.replan_every) * step
+        self._shifted = knot_weights(np.clip(on, 0.0, k - 1), k)
         self.env_steps = 0  # planning rollouts' control steps, summed over envs
         self.last_scores: np.ndarray | None = None
 
@@ -116,12 +126,7 @@ class Planner:
 
     def _shift(self, knots: np.ndarray) -> np.ndarray:
         """The knots of ``knots``' plan moved ``replan_every`` steps on (its last knot held)."""
-        cfg = self.cfg
-        step = (cfg.knots - 1) / max(cfg.horizon - 1, 1)
-        t = np.arange(cfg.knots) * (cfg.horizon - 1) / max(cfg.knots - 1, 1) + cfg.replan_every
-        s = np.clip(t * step, 0.0, cfg.knots - 1)
-        w = np.clip(1.0 - np.abs(s[:, None] - np.arange(cfg.knots)[None]), 0.0, None)
-        return (w / w.sum(axis=1, keepdims=True)) @ knots
+        return self._shifted @ knots
 
     @torch.no_grad()
     def score(self, snap: dict, plans: np.ndarray) -> np.ndarray:
