@@ -19,15 +19,20 @@ from pdc.humanoid import skeleton as sk
 SIDES = sk.SIDES
 
 
+def finger_dofs(side: str):
+    """(dof index, finger, segment 1-3, axis) of every finger hinge of ``side``'s hand, in
+    ``skeleton.DOF_NAMES`` order (the actuators' order too)."""
+    for k, name in enumerate(sk.DOF_NAMES):
+        body, axis = name.rsplit("_", 1)
+        if body[0] == side and body[2:-1] in sk.FINGERS:
+            yield k, body[2:-1], int(body[-1]), axis
+
+
 def synergy(side: str) -> np.ndarray:
     """[NUM_DOFS] the PD-target offsets (rad) of ``side``'s full curl (zero elsewhere)."""
     out = np.zeros(sk.NUM_DOFS)
     sign = -1.0 if side == "L" else 1.0
-    for k, name in enumerate(sk.DOF_NAMES):
-        body, axis = name.rsplit("_", 1)
-        if body[0] != side or body[2:-1] not in sk.FINGERS:
-            continue
-        finger, seg = body[2:-1], int(body[-1])
+    for k, finger, seg, axis in finger_dofs(side):
         if finger != "Thumb":
             out[k] = sign * FLEX[seg - 1] if axis == "x" else 0.0
         elif axis == "y":

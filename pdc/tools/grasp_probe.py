@@ -28,6 +28,7 @@ from pdc.assets.mjcf import ObjectAsset, add_object
 from pdc.data import rotations as rot
 from pdc.data.mini.hands import FLEX, THUMB_FLEX
 from pdc.data.pregrasp import FINGER_DOF_INDEX, place_hand_qpos
+from pdc.envs.grip import finger_dofs
 from pdc.humanoid import skeleton as sk
 from pdc.humanoid.builder import HumanoidConfig, build_model, build_spec
 
@@ -73,9 +74,7 @@ def closing(m: mujoco.MjModel, sides: list[str], curl: np.ndarray, thumb: np.nda
     out = np.zeros(m.nu)
     for side in sides:
         sign = -1.0 if side == "L" else 1.0
-        for k in FINGER_DOF_INDEX[side]:
-            body, axis = m.actuator(int(k)).name.rsplit("_", 1)
-            finger, seg = body[2:-1], int(body[-1])
+        for k, finger, seg, axis in finger_dofs(side):
             if finger != "Thumb":
                 out[k] = sign * curl[sk.FINGERS.index(finger)] * FLEX[seg - 1] if axis == "x" else 0
             elif axis == "y":
